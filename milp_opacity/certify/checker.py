@@ -1,0 +1,187 @@
+"""The certificate checker (SPEC §7): trusts no solver.
+
+It recomputes every number of a claimed plan from the transition system and
+Spot (word acceptance of the lassos, costs, periods, observations, the ratio)
+and names each condition of SPEC §4 that fails, with the numbers involved.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from milp_opacity.runs.semantics import (
+    observation,
+    period,
+    run_prefix_cost,
+    satisfies,
+    structural_problems,
+    surveillance_cost,
+)
+from milp_opacity.solve.result import Plan
+from milp_opacity.ts.instance import Instance
+
+CONDITIONS = {
+    "rho_is_run": "rho is a lasso of the transition system from the initial state",
+    "xi_is_run": "xi is a lasso of the transition system from the initial state",
+    "rho_satisfies_mission": "(1) rho satisfies phi & GF pi",
+    "gamma_is_decoy": "gamma is one of the decoy candidates",
+    "xi_satisfies_decoy_mission": "(2) xi satisfies phi & GF pi & GF gamma",
+    "same_observation": "(3) rho and xi look the same to the intruder",
+    "equal_period": "(4) P(rho) = P(xi)",
+    "harmonic_decoy": "(5) J_xi(pi) = k * J_xi(gamma) for an integer k >= 1",
+    "claimed_values": "the numbers the plan states are the recomputed ones",
+}
+
+
+@dataclass
+class Failure:
+    condition: str
+    message: str
+    values: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"condition": self.condition, "message": self.message, "values": _jsonable(self.values)}
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, frozenset):
+        return sorted(v)
+    if isinstance(v, float) and math.isinf(v):
+        return "inf"
+    if hasattr(v, "to_dict"):
+        return v.to_dict()
+    return v
+
+
+@dataclass
+class Certificate:
+    ok: bool
+    failures: list[Failure]
+    computed: dict[str, Any]
+    opacity_checked: bool = True
+
+    @property
+    def failed_conditions(self) -> list[str]:
+        return [f.condition for f in self.failures]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "ok": self.ok,
+            "opacity_checked": self.opacity_checked,
+            "failures": [f.to_dict() for f in self.failures],
+            "computed": _jsonable(self.computed),
+        }
+
+    def __str__(self) -> str:
+        if self.ok:
+            what = "opaque plan" if self.opacity_checked else "run (no opacity claimed)"
+            return f"certificate: OK ({what}: every condition recomputed from the TS and Spot)"
+        return "certificate: FAILED\n" + "\n".join(f"  - [{f.condition}] {f.message}" for f in self.failures)
+
+
+def certify(instance: Instance, plan: Plan, *, opacity: bool | None = None) -> Certificate:
+    """Recompute everything about ``plan`` and list the conditions of SPEC §4 it fails.
+
+    ``opacity=False`` checks only the run ``rho`` (for the unconstrained planner);
+    by default opacity is checked whenever the plan carries a decoy and always
+    required otherwise.
+    """
+    if opacity is None:
+        opacity = True
+    fails: list[Failure] = []
+    comp: dict[str, Any] = {}
+    pi = instance.optimize
+
+    probs = structural_problems(instance, plan.rho, "rho")
+    if probs:
+        fails.append(Failure("rho_is_run", "; ".join(probs)))
+        return Certificate(False, fails, comp, opacity)
+    rho = plan.rho
+    comp["J_rho"] = surveillance_cost(instance, rho, pi)
+    comp["period"] = period(instance, rho)
+    comp["prefix_cost"] = run_prefix_cost(instance, rho)
+    comp["observation"] = observation(instance, rho)
+    if not satisfies(instance, instance.mission, rho):
+        fails.append(
+            Failure("rho_satisfies_mission", f"rho does not satisfy {instance.mission} (Spot word acceptance)",
+                    {"J_rho": comp["J_rho"]})
+        )
+    claims = [("J_rho", plan.J_rho, comp["J_rho"]), ("period", plan.period, comp["period"])]
+    if plan.prefix_cost is not None:
+        claims.append(("prefix_cost", plan.prefix_cost, comp["prefix_cost"]))
+
+    if opacity:
+        if plan.xi is None:
+            fails.append(Failure("xi_is_run", "the plan has no decoy run xi, so opacity cannot hold"))
+        else:
+            xprobs = structural_problems(instance, plan.xi, "xi")
+            if xprobs:
+                fails.append(Failure("xi_is_run", "; ".join(xprobs)))
+            else:
+                _check_decoy(instance, plan, comp, fails, claims)
+    for name, claimed, real in claims:
+        if claimed is None:
+            continue
+        if not _same(claimed, real):
+            fails.append(Failure("claimed_values", f"the plan says {name} = {_jsonable(claimed)}, recomputed "
+                                                   f"{_jsonable(real)}", {"claimed": claimed, "computed": real}))
+    return Certificate(not fails, fails, comp, opacity)
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        return a == b or (isinstance(a, (int, float)) and isinstance(b, (int, float)) and float(a) == float(b))
+    except Exception:  # pragma: no cover - defensive
+        return False
+
+
+def _check_decoy(instance: Instance, plan: Plan, comp: dict[str, Any], fails: list[Failure],
+                 claims: list[tuple[str, Any, Any]]) -> None:
+    pi, xi, gamma = instance.optimize, plan.xi, plan.gamma
+    assert xi is not None
+    if gamma not in instance.decoys:  # type: ignore[operator]
+        fails.append(Failure("gamma_is_decoy", f"gamma = {gamma!r} is not a decoy candidate; candidates: "
+                                               f"{sorted(instance.decoys)}", {"gamma": gamma}))  # type: ignore[arg-type]
+        return
+    comp["J_xi_pi"] = jp = surveillance_cost(instance, xi, pi)
+    comp["J_xi_gamma"] = jg = surveillance_cost(instance, xi, gamma)
+    comp["xi_period"] = period(instance, xi)
+    comp["xi_observation"] = observation(instance, xi)
+    mission = instance.decoy_mission(gamma)
+    if not satisfies(instance, mission, xi):
+        fails.append(Failure("xi_satisfies_decoy_mission", f"xi does not satisfy {mission} (Spot word acceptance)"
+                             + (f"; xi never visits {gamma!r} in its loop" if math.isinf(jg) else ""),
+                             {"J_xi_gamma": jg}))
+    if comp["observation"] != comp["xi_observation"]:
+        fails.append(Failure("same_observation", "the intruder can tell rho from xi: "
+                             f"rho shows {_show(comp['observation'])}, xi shows {_show(comp['xi_observation'])}",
+                             {"rho": comp["observation"], "xi": comp["xi_observation"]}))
+    if comp["period"] != comp["xi_period"]:
+        fails.append(Failure("equal_period", f"P(rho) = {comp['period']} but P(xi) = {comp['xi_period']} "
+                             "(periods of the primitive loops)", {"P_rho": comp["period"], "P_xi": comp["xi_period"]}))
+    k = None
+    if math.isinf(jp) or math.isinf(jg):
+        fails.append(Failure("harmonic_decoy", f"J_xi(pi) = {jp}, J_xi(gamma) = {jg}: not both finite",
+                             {"J_xi_pi": jp, "J_xi_gamma": jg}))
+    elif jp % jg != 0:
+        fails.append(Failure("harmonic_decoy", f"J_xi(pi) = {jp} is not an integer multiple of J_xi(gamma) = {jg} "
+                             f"(ratio {jp / jg:.4g})", {"J_xi_pi": jp, "J_xi_gamma": jg}))
+    else:
+        k = int(jp // jg)
+    comp["k"] = k
+    claims += [("J_xi_pi", plan.J_xi_pi, jp), ("J_xi_gamma", plan.J_xi_gamma, jg),
+               ("observation", plan.observation, comp["observation"])]
+    if k is not None:
+        claims.append(("k", plan.k, k))
+
+
+def _show(obs: Any) -> str:
+    if isinstance(obs, frozenset):
+        return "{" + ", ".join(sorted(obs)) + "}"
+    return str(obs)

@@ -1,0 +1,151 @@
+"""The product ``P = T × B`` of the transition system with a Büchi automaton.
+
+Labelling convention (docs/semantics.md): the automaton reads ``L(q)`` when the
+run *enters* ``q``, the initial state included.  Product state ``(q, b)`` means
+"the TS is at ``q`` and ``B`` is in ``b`` after reading ``L(r_0) … L(q)``".
+Initial states: ``(q0, b)`` with ``b0 --L(q0)--> b``.  Edges:
+``(q, b) -> (q', b')`` iff ``q -> q'`` in ``T`` and ``b --L(q')--> b'``; the
+edge weight is ``w(q, q')``.  ``(q, b)`` is accepting iff ``b`` is.  Only the
+part reachable from the initial states is built.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import networkx as nx
+
+from milp_opacity.buchi.translate import Buchi, buchi
+from milp_opacity.ts.instance import Instance
+
+
+@dataclass
+class Product:
+    instance: Instance
+    automaton: Buchi
+    nodes: list[tuple[str, int]]
+    index: dict[tuple[str, int], int]
+    initial: list[int]
+    succ: list[list[int]]
+    accepting: frozenset[int]
+    _extra: dict[str, object] = field(default_factory=dict, repr=False)
+
+    @property
+    def num_states(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def num_edges(self) -> int:
+        return sum(len(s) for s in self.succ)
+
+    def ts_state(self, v: int) -> str:
+        return self.nodes[v][0]
+
+    def weight(self, u: int, v: int) -> int:
+        return self.instance.weight(self.nodes[u][0], self.nodes[v][0])
+
+    def label(self, v: int) -> frozenset[str]:
+        return self.instance.label(self.nodes[v][0])
+
+    def edges(self) -> list[tuple[int, int]]:
+        return [(u, v) for u, vs in enumerate(self.succ) for v in vs]
+
+    @cached_property
+    def graph(self) -> nx.DiGraph:
+        g = nx.DiGraph()
+        for v, (q, b) in enumerate(self.nodes):
+            g.add_node(v, ts=q, buchi=b, accepting=v in self.accepting, initial=v in self.initial)
+        for u, v in self.edges():
+            g.add_edge(u, v, weight=self.weight(u, v))
+        return g
+
+    @cached_property
+    def pred(self) -> list[list[int]]:
+        p: list[list[int]] = [[] for _ in self.nodes]
+        for u, vs in enumerate(self.succ):
+            for v in vs:
+                p[v].append(u)
+        return p
+
+    @cached_property
+    def accepting_scc_nodes(self) -> frozenset[int]:
+        """Nodes lying on some cycle through an accepting node (where any accepting loop lives)."""
+        out: set[int] = set()
+        g = self.graph
+        for comp in nx.strongly_connected_components(g):
+            if len(comp) == 1:
+                (v,) = comp
+                if not g.has_edge(v, v):
+                    continue
+            if comp & self.accepting:
+                out |= comp
+        return frozenset(out)
+
+    def sizes(self) -> dict[str, int]:
+        return {
+            "states": self.num_states,
+            "edges": self.num_edges,
+            "accepting": len(self.accepting),
+            "initial": len(self.initial),
+        }
+
+    def to_dot(self) -> str:
+        lines = ["digraph product {", "  rankdir=LR;"]
+        for v, (q, b) in enumerate(self.nodes):
+            shape = "doublecircle" if v in self.accepting else "circle"
+            lab = ",".join(sorted(self.label(v)))
+            lines.append(f'  n{v} [label="({q},{b})\\n{lab}", shape={shape}];')
+        for v in self.initial:
+            lines.append(f"  init{v} [shape=point]; init{v} -> n{v};")
+        for u, v in self.edges():
+            lines.append(f'  n{u} -> n{v} [label="{self.weight(u, v)}"];')
+        lines.append("}")
+        return "\n".join(lines)
+
+
+def build_product(instance: Instance, formula: str) -> Product:
+    """``T × B(formula)``, reachable part, cached on the instance (solvers and the checker share it)."""
+    key = f"product:{formula}"
+    cached = instance._cache.get(key)
+    if cached is not None:
+        return cached  # type: ignore[return-value]
+    aut = buchi(formula)
+    letters: dict[str, object] = {q: aut.letter(instance.label(q)) for q in instance.states}
+    nodes: list[tuple[str, int]] = []
+    index: dict[tuple[str, int], int] = {}
+
+    def node(q: str, b: int) -> int:
+        key2 = (q, b)
+        if key2 not in index:
+            index[key2] = len(nodes)
+            nodes.append(key2)
+            queue.append(index[key2])
+        return index[key2]
+
+    from spot import buddy
+
+    def step(b: int, q: str) -> list[int]:
+        let = letters[q]
+        return [d for d, cond in aut.edges[b] if (cond & let) != buddy.bddfalse]  # type: ignore[operator]
+
+    queue: deque[int] = deque()
+    initial = [node(instance.initial, b) for b in step(aut.initial, instance.initial)]
+    succ: list[list[int]] = []
+    while queue:
+        u = queue.popleft()
+        q, b = nodes[u]
+        while len(succ) <= u:
+            succ.append([])
+        outs = []
+        for q2 in instance.successors[q]:
+            for b2 in step(b, q2):
+                outs.append(node(q2, b2))
+        succ[u] = outs
+    while len(succ) < len(nodes):
+        succ.append([])
+    acc = frozenset(v for v, (_, b) in enumerate(nodes) if b in aut.accepting)
+    prod = Product(instance, aut, nodes, index, initial, succ, acc)
+    instance._cache[key] = prod
+    return prod

@@ -1,0 +1,80 @@
+"""Lasso runs ``u · v^ω`` of the transition system and their canonical form.
+
+Convention (docs/semantics.md): ``prefix`` lists the states visited before the
+loop (it starts at ``q0`` when non-empty), ``loop`` is non-empty and starts
+right after the prefix (at ``q0`` when the prefix is empty); the edges are the
+consecutive pairs of ``prefix + loop`` plus the wrap ``loop[-1] -> loop[0]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+
+@dataclass(frozen=True)
+class Lasso:
+    prefix: tuple[str, ...]
+    loop: tuple[str, ...]
+
+    def __init__(self, prefix: Sequence[str], loop: Sequence[str]) -> None:
+        object.__setattr__(self, "prefix", tuple(str(q) for q in prefix))
+        object.__setattr__(self, "loop", tuple(str(q) for q in loop))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"prefix": list(self.prefix), "loop": list(self.loop)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> "Lasso":
+        from milp_opacity.errors import PlanError
+
+        if not isinstance(data, dict) or "loop" not in data:
+            raise PlanError(f"a run is an object {{prefix: [...], loop: [...]}}, got {data!r}")
+        prefix, loop = data.get("prefix") or [], data["loop"]
+        if not isinstance(prefix, list) or not isinstance(loop, list):
+            raise PlanError("a run's prefix and loop are lists of state names")
+        return cls(prefix, loop)
+
+    def unroll(self, steps: int) -> list[str]:
+        """The first ``steps`` states of the infinite run."""
+        out = list(self.prefix[:steps])
+        i = 0
+        while len(out) < steps:
+            out.append(self.loop[i % len(self.loop)])
+            i += 1
+        return out
+
+    def __str__(self) -> str:
+        pre = " ".join(self.prefix)
+        return (pre + " " if pre else "") + "(" + " ".join(self.loop) + ")^ω"
+
+
+def primitive_root_length(seq: Sequence[Any]) -> int:
+    """Smallest ``d`` with ``seq == z^(len/d)`` for ``z = seq[:d]``."""
+    n = len(seq)
+    for d in range(1, n + 1):
+        if n % d == 0 and all(seq[i] == seq[i % d] for i in range(n)):
+            return d
+    return n
+
+
+def canonical(lasso: Lasso) -> Lasso:
+    """The same infinite run with a primitive loop and the shortest prefix.
+
+    Two lassos describe the same infinite run iff their canonical forms are equal.
+    """
+    loop = list(lasso.loop[: primitive_root_length(lasso.loop)])
+    prefix = list(lasso.prefix)
+    while prefix and prefix[-1] == loop[-1]:
+        loop = [loop[-1]] + loop[:-1]
+        prefix.pop()
+    return Lasso(prefix, loop)
+
+
+def rotations_equal(a: Sequence[Any], b: Sequence[Any]) -> bool:
+    if len(a) != len(b):
+        return False
+    if not a:
+        return True
+    doubled = list(a) + list(a)
+    return any(doubled[i : i + len(b)] == list(b) for i in range(len(a)))

@@ -1,0 +1,156 @@
+"""Run semantics of SPEC §2–3: costs, periods, observations, satisfaction.
+
+Everything here is computed from the transition system alone (and Spot for
+satisfaction), so the certificate checker can use it without trusting any solver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+from milp_opacity.buchi.translate import accepts_lasso
+from milp_opacity.runs.lasso import Lasso, canonical, primitive_root_length
+from milp_opacity.ts.instance import Instance
+
+INF = math.inf
+
+
+def loop_weight(inst: Instance, loop: Sequence[str]) -> int:
+    """Total travel time of one traversal of the loop, the wrap edge included."""
+    n = len(loop)
+    return sum(inst.weight(loop[i], loop[(i + 1) % n]) for i in range(n))
+
+
+def prefix_cost(inst: Instance, lasso: Lasso) -> int:
+    """Travel time from ``q0`` to the first loop state (0 if the prefix is empty)."""
+    path = list(lasso.prefix) + [lasso.loop[0]]
+    return sum(inst.weight(path[i], path[i + 1]) for i in range(len(path) - 1))
+
+
+def run_prefix_cost(inst: Instance, lasso: Lasso) -> int:
+    """Prefix cost of the *run*: that of its canonical lasso (shortest prefix), so it is representation-free."""
+    return prefix_cost(inst, canonical(lasso))
+
+
+def period(inst: Instance, lasso: Lasso) -> int:
+    """Minimal period ``P(r)``: weight of the primitive root of the loop."""
+    d = primitive_root_length(lasso.loop)
+    return loop_weight(inst, lasso.loop[:d])
+
+
+def gaps(inst: Instance, loop: Sequence[str], ap: str) -> list[int]:
+    """Cyclic times between successive visits of ``ap``-states in the loop (wrap gap included)."""
+    n = len(loop)
+    times = [0]
+    for i in range(n):
+        times.append(times[-1] + inst.weight(loop[i], loop[(i + 1) % n]))
+    total = times[-1]
+    pos = [times[i] for i in range(n) if ap in inst.label(loop[i])]
+    if not pos:
+        return []
+    return [pos[i + 1] - pos[i] for i in range(len(pos) - 1)] + [pos[0] + total - pos[-1]]
+
+
+def surveillance_cost(inst: Instance, lasso: Lasso | Sequence[str], ap: str) -> float:
+    """``J_r(ap)``: largest time between successive ``ap`` visits in the periodic part; ``inf`` if never."""
+    loop = lasso.loop if isinstance(lasso, Lasso) else lasso
+    g = gaps(inst, loop, ap)
+    return max(g) if g else INF
+
+
+def observed_set(inst: Instance, lasso: Lasso) -> frozenset[str]:
+    """``E(r)``: every observable proposition seen along the whole run, prefix included."""
+    out: set[str] = set()
+    for q in lasso.prefix + lasso.loop:
+        out |= inst.observed(q)
+    return frozenset(out)
+
+
+@dataclass(frozen=True)
+class ObsWord:
+    """The observed word with empty letters deleted, as a canonical lasso of letters.
+
+    ``loop == ()`` means the word is finite (the loop has no observable state).
+    Two observed words are equal iff these canonical forms are equal.
+    """
+
+    prefix: tuple[frozenset[str], ...]
+    loop: tuple[frozenset[str], ...]
+
+    @property
+    def finite(self) -> bool:
+        return not self.loop
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"prefix": [sorted(x) for x in self.prefix], "loop": [sorted(x) for x in self.loop]}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> "ObsWord":
+        return cls(
+            tuple(frozenset(x) for x in data.get("prefix", [])), tuple(frozenset(x) for x in data.get("loop", []))
+        )
+
+    def __str__(self) -> str:
+        def let(x: frozenset[str]) -> str:
+            return "{" + ",".join(sorted(x)) + "}"
+
+        pre = " ".join(let(x) for x in self.prefix)
+        if self.finite:
+            return pre or "ε"
+        return (pre + " " if pre else "") + "(" + " ".join(let(x) for x in self.loop) + ")^ω"
+
+
+def canonical_word(prefix: Sequence[frozenset[str]], loop: Sequence[frozenset[str]]) -> ObsWord:
+    if not loop:
+        return ObsWord(tuple(prefix), ())
+    lp = list(loop[: primitive_root_length(list(loop))])
+    pre = list(prefix)
+    while pre and pre[-1] == lp[-1]:
+        lp = [lp[-1]] + lp[:-1]
+        pre.pop()
+    return ObsWord(tuple(pre), tuple(lp))
+
+
+def observed_word(inst: Instance, lasso: Lasso) -> ObsWord:
+    """``Obs(r)`` for the ``sequence`` model."""
+    pre = [inst.observed(q) for q in lasso.prefix]
+    lp = [inst.observed(q) for q in lasso.loop]
+    pre = [x for x in pre if x]
+    lp = [x for x in lp if x]
+    if not lp:
+        return ObsWord(tuple(pre), ())
+    return canonical_word(pre, lp)
+
+
+def observation(inst: Instance, lasso: Lasso) -> frozenset[str] | ObsWord:
+    """What the intruder sees under the instance's observation model."""
+    return observed_set(inst, lasso) if inst.observation == "set" else observed_word(inst, lasso)
+
+
+def satisfies(inst: Instance, formula: str, lasso: Lasso) -> bool:
+    """Does the trace ``L(r_0) L(r_1) …`` satisfy ``formula``?  Decided by Spot."""
+    return accepts_lasso(
+        formula, [inst.label(q) for q in lasso.prefix], [inst.label(q) for q in lasso.loop]
+    )
+
+
+def structural_problems(inst: Instance, lasso: Lasso, who: str = "run") -> list[str]:
+    """Why ``lasso`` is not a lasso of the TS at all (empty list: it is one)."""
+    probs: list[str] = []
+    if not lasso.loop:
+        return [f"{who}: the loop is empty; a lasso needs a non-empty loop"]
+    for q in lasso.prefix + lasso.loop:
+        if q not in inst.states:
+            probs.append(f"{who}: state {q!r} is not a state of the transition system")
+    if probs:
+        return probs
+    first = lasso.prefix[0] if lasso.prefix else lasso.loop[0]
+    if first != inst.initial:
+        probs.append(f"{who}: starts at {first!r}, not at the initial state {inst.initial!r}")
+    path = list(lasso.prefix) + list(lasso.loop) + [lasso.loop[0]]
+    for a, b in zip(path, path[1:]):
+        if (a, b) not in inst.edges:  # type: ignore[operator]
+            probs.append(f"{who}: uses {a} -> {b}, which is not an edge of the transition system")
+    return probs

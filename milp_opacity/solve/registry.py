@@ -1,0 +1,109 @@
+"""The solver registry behind :func:`milp_opacity.solve`.
+
+Solvers are imported lazily by module path so that importing the package is
+cheap and a solver with a heavy dependency costs nothing until it is used.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import time
+from typing import Any, Callable
+
+from milp_opacity.errors import OpacityError, OptionError, UnknownMethodError
+from milp_opacity.solve.result import Result, Status, Termination
+from milp_opacity.ts.instance import Instance
+
+METHODS: dict[str, str] = {
+    "milp": "milp_opacity.solve.milp:solve_milp",
+    "reference": "milp_opacity.solve.reference:solve_reference",
+    "enumeration": "milp_opacity.solve.enumeration:solve_enumeration",
+    "unconstrained": "milp_opacity.solve.unconstrained:solve_unconstrained",
+}
+DEFAULT_METHOD = "milp"
+
+
+def available_methods() -> list[str]:
+    """Registered methods whose implementation is importable."""
+    out = []
+    for name in METHODS:
+        try:
+            _load(name)
+            out.append(name)
+        except UnknownMethodError:
+            pass
+    return out
+
+
+def _load(method: str) -> Callable[..., Result]:
+    if method not in METHODS:
+        raise UnknownMethodError(f"unknown method {method!r}; registered methods: {', '.join(METHODS)}")
+    mod_name, fn_name = METHODS[method].split(":")
+    try:
+        mod = importlib.import_module(mod_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == mod_name:
+            raise UnknownMethodError(
+                f"method {method!r} is registered but not available in this build; available: "
+                + ", ".join(m for m in METHODS if m != method and _importable(m))
+            ) from None
+        raise
+    return getattr(mod, fn_name)
+
+
+def _importable(method: str) -> bool:
+    try:
+        importlib.import_module(METHODS[method].split(":")[0])
+        return True
+    except ModuleNotFoundError:
+        return False
+
+
+def method_options(method: str) -> dict[str, Any]:
+    """The options a method accepts, with their defaults."""
+    fn = _load(method)
+    sig = inspect.signature(fn)
+    return {n: p.default for n, p in list(sig.parameters.items())[1:] if p.kind == p.KEYWORD_ONLY}
+
+
+def solve(instance: Instance, method: str = DEFAULT_METHOD, *, certify_plan: bool = True,
+          price_of_opacity: bool = True, **options: Any) -> Result:
+    """Solve ``instance`` with a registered method; every returned plan has gone through the checker.
+
+    Unknown option names raise :class:`OptionError` listing the legal ones.  A
+    plan that fails certification is never returned as a solution: the result
+    becomes ``Status.ERROR`` with the failing conditions in ``message``.
+    """
+    from milp_opacity.certify.checker import certify
+
+    if not isinstance(instance, Instance):
+        raise TypeError("solve() needs an Instance (see milp_opacity.load_instance / Instance.from_networkx)")
+    fn = _load(method)
+    legal = method_options(method)
+    bad = [k for k in options if k not in legal]
+    if bad:
+        raise OptionError(
+            f"method {method!r} has no option {bad[0]!r}; its options are: "
+            + ", ".join(f"{k}={v!r}" for k, v in legal.items())
+        )
+    t0 = time.perf_counter()
+    result = fn(instance, **options)
+    result.wall_time = time.perf_counter() - t0
+    if result.plan is not None and certify_plan:
+        cert = certify(instance, result.plan, opacity=result.plan.opaque)
+        result.certificate = cert
+        if not cert.ok:
+            result.message = (result.message + "; " if result.message else "") + (
+                "the plan FAILED certification and is withheld: " + "; ".join(f.message for f in cert.failures)
+            )
+            result.stats["withheld_plan"] = result.plan.to_dict()
+            result.plan, result.status, result.objective = None, Status.ERROR, None
+            result.termination = Termination.ERROR
+    if price_of_opacity and method != "unconstrained" and result.J_star is None:
+        try:
+            ur = _load("unconstrained")(instance)
+            result.J_star = ur.objective
+        except OpacityError:
+            pass
+    return result

@@ -1,0 +1,246 @@
+"""One result type for every solver.
+
+``status`` says *what you got* (an optimal plan, a feasible one, a proof that
+none exists, nothing); ``termination`` says *why the solver stopped*.  Bounds
+under which an answer holds (loop lengths, periods, ...) travel with it in
+``bounds``; an empty ``bounds`` means the claim is global.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+from milp_opacity.errors import PlanError
+from milp_opacity.runs.lasso import Lasso
+from milp_opacity.runs.semantics import ObsWord
+
+
+class Status(str, Enum):
+    """What was found."""
+
+    OPTIMAL = "optimal"  # best plan, proven (within ``Result.bounds`` when those are non-empty)
+    FEASIBLE = "feasible"  # a certified plan, optimality not proven
+    INFEASIBLE = "infeasible"  # proven: no plan exists (within ``Result.bounds``)
+    UNKNOWN = "unknown"  # stopped before finding a plan or a proof
+    ERROR = "error"  # the solver failed; see ``Result.message``
+
+
+class Termination(str, Enum):
+    """Why the solver stopped."""
+
+    COMPLETED = "completed"
+    TIME_LIMIT = "time_limit"
+    BUDGET_LIMIT = "budget_limit"  # cycle/node/iteration budget exhausted
+    ERROR = "error"
+
+
+def _num(x: Any) -> Any:
+    if isinstance(x, float) and math.isinf(x):
+        return "inf"
+    return x
+
+
+def _unnum(x: Any) -> Any:
+    return math.inf if x == "inf" else x
+
+
+@dataclass
+class Plan:
+    """An opaque plan: the run ``rho``, its decoy ``xi`` and the numbers that make it opaque.
+
+    For the unconstrained planner ``xi``, ``gamma``, ``k`` and the decoy costs are ``None``.
+    """
+
+    rho: Lasso
+    xi: Lasso | None
+    gamma: str | None
+    k: int | None
+    J_rho: float
+    J_xi_pi: float | None
+    J_xi_gamma: float | None
+    period: int
+    observation: frozenset[str] | ObsWord
+    prefix_cost: int = 0
+    xi_period: int | None = None
+
+    @property
+    def opaque(self) -> bool:
+        return self.xi is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        obs: Any = (
+            sorted(self.observation) if isinstance(self.observation, frozenset) else self.observation.to_dict()
+        )
+        return {
+            "rho": self.rho.to_dict(),
+            "xi": self.xi.to_dict() if self.xi else None,
+            "gamma": self.gamma,
+            "k": self.k,
+            "J_rho": _num(self.J_rho),
+            "J_xi_pi": _num(self.J_xi_pi),
+            "J_xi_gamma": _num(self.J_xi_gamma),
+            "period": self.period,
+            "observation": obs,
+            "prefix_cost": self.prefix_cost,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Any) -> "Plan":
+        if not isinstance(d, dict):
+            raise PlanError("a plan is a JSON object with keys rho, xi, gamma, k, J_rho, ...")
+        if "plan" in d and "rho" not in d:  # a saved Result
+            d = d["plan"]
+            if d is None:
+                raise PlanError("this result file holds no plan (the solver found none)")
+        if "rho" not in d:
+            raise PlanError("the plan has no 'rho' (the run to certify)")
+        obs_raw = d.get("observation", [])
+        obs: frozenset[str] | ObsWord
+        if isinstance(obs_raw, dict):
+            obs = ObsWord.from_dict(obs_raw)
+        elif isinstance(obs_raw, list):
+            obs = frozenset(str(x) for x in obs_raw)
+        else:
+            raise PlanError("observation is a list of propositions (set model) or {prefix, loop} (sequence model)")
+        try:
+            return cls(
+                rho=Lasso.from_dict(d["rho"]),
+                xi=Lasso.from_dict(d["xi"]) if d.get("xi") else None,
+                gamma=d.get("gamma"),
+                k=d.get("k"),
+                J_rho=_unnum(d.get("J_rho")),
+                J_xi_pi=_unnum(d.get("J_xi_pi")),
+                J_xi_gamma=_unnum(d.get("J_xi_gamma")),
+                period=d.get("period"),
+                observation=obs,
+                prefix_cost=d.get("prefix_cost", 0),
+            )
+        except (TypeError, KeyError) as exc:
+            raise PlanError(f"malformed plan: {exc}") from None
+
+    def save(self, path: str | Path) -> None:
+        _atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Plan":
+        try:
+            data = json.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise PlanError(f"plan file {str(path)!r} does not exist") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise PlanError(f"plan file {str(path)!r} is not valid JSON: {exc}") from None
+        return cls.from_dict(data)
+
+    def summary(self) -> str:
+        lines = [f"rho   = {self.rho}", f"J_rho(pi) = {self.J_rho}   period P = {self.period}   prefix cost = {self.prefix_cost}"]
+        if self.xi is not None:
+            lines += [
+                f"gamma = {self.gamma}   k = {self.k}",
+                f"xi    = {self.xi}",
+                f"J_xi(pi) = {self.J_xi_pi}   J_xi(gamma) = {self.J_xi_gamma}",
+            ]
+        obs = self.observation
+        lines.append("observation = " + ("{" + ", ".join(sorted(obs)) + "}" if isinstance(obs, frozenset) else str(obs)))
+        return "\n".join(lines)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    """Write all or nothing: a temporary file renamed into place."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+@dataclass
+class Result:
+    """What every ``solve`` returns."""
+
+    method: str
+    status: Status
+    termination: Termination
+    plan: Plan | None = None
+    objective: float | None = None  # J_rho(pi) of the plan
+    bound: float | None = None  # proven lower bound on the optimal J_rho (within ``bounds``)
+    gap: float | None = None
+    J_star: float | None = None  # unconstrained optimum, a lower bound; price of opacity = objective / J_star
+    bounds: dict[str, int] = field(default_factory=dict)  # the claim holds within these; {} = global
+    wall_time: float = 0.0
+    build_time: float = 0.0
+    solve_time: float = 0.0
+    solver: str | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+    message: str = ""
+    log: str = ""
+    certificate: Any = None
+
+    @property
+    def price_of_opacity(self) -> float | None:
+        if self.objective is None or not self.J_star or math.isinf(self.J_star):
+            return None
+        return self.objective / self.J_star
+
+    @property
+    def proven_global(self) -> bool:
+        return self.status in (Status.OPTIMAL, Status.INFEASIBLE) and not self.bounds
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "status": self.status.value,
+            "termination": self.termination.value,
+            "objective": _num(self.objective),
+            "bound": _num(self.bound),
+            "gap": self.gap,
+            "J_star": _num(self.J_star),
+            "price_of_opacity": self.price_of_opacity,
+            "bounds": dict(self.bounds),
+            "wall_time": round(self.wall_time, 6),
+            "build_time": round(self.build_time, 6),
+            "solve_time": round(self.solve_time, 6),
+            "solver": self.solver,
+            "stats": self.stats,
+            "message": self.message,
+            "plan": self.plan.to_dict() if self.plan else None,
+            "certificate": self.certificate.to_dict() if self.certificate is not None else None,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Result":
+        return cls(
+            method=d["method"], status=Status(d["status"]), termination=Termination(d["termination"]),
+            plan=Plan.from_dict(d["plan"]) if d.get("plan") else None,
+            objective=_unnum(d.get("objective")), bound=_unnum(d.get("bound")), gap=d.get("gap"),
+            J_star=_unnum(d.get("J_star")), bounds=d.get("bounds", {}), wall_time=d.get("wall_time", 0.0),
+            build_time=d.get("build_time", 0.0), solve_time=d.get("solve_time", 0.0), solver=d.get("solver"),
+            stats=d.get("stats", {}), message=d.get("message", ""),
+        )
+
+    def save(self, path: str | Path) -> None:
+        _atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Result":
+        return cls.from_dict(json.loads(Path(path).read_text()))
+
+    def summary(self) -> str:
+        scope = "" if not self.bounds else " within " + ", ".join(f"{k}={v}" for k, v in self.bounds.items())
+        lines = [f"method: {self.method}" + (f" ({self.solver})" if self.solver else ""),
+                 f"status: {self.status.value}{scope} (stopped: {self.termination.value})"]
+        if self.message:
+            lines.append(f"note: {self.message}")
+        if self.plan:
+            lines.append(self.plan.summary())
+        if self.J_star is not None:
+            poa = self.price_of_opacity
+            lines.append(f"unconstrained optimum J* = {self.J_star}" + (f"   price of opacity = {poa:.3g}" if poa else ""))
+        if self.bound is not None:
+            lines.append(f"lower bound on J_rho = {self.bound}" + (f"   gap = {self.gap:.3g}" if self.gap is not None else ""))
+        lines.append(f"time: {self.wall_time:.3f} s (build {self.build_time:.3f} s, solve {self.solve_time:.3f} s)")
+        if self.certificate is not None:
+            lines.append(str(self.certificate))
+        return "\n".join(lines)

@@ -1,0 +1,333 @@
+"""The problem instance: a weighted transition system plus the mission.
+
+Validation happens here, at the boundary, once: every later stage may assume a
+well-formed instance.  Messages name the offending state/edge/AP and list the
+legal choices.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any, Iterable, Mapping
+
+import networkx as nx
+
+from milp_opacity.errors import FormulaError, InstanceError
+
+OBSERVATION_MODELS = ("set", "sequence")
+
+
+def _suggest(word: str, choices: Iterable[str]) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _listing(items: Iterable[str]) -> str:
+    items = sorted(items)
+    return "{" + ", ".join(items) + "}" if items else "{} (none)"
+
+
+def _as_weight(value: Any, where: str) -> int:
+    """Integer travel time; exact integral floats accepted, everything else rejected."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, Fraction)):
+        raise InstanceError(f"{where}: weight {value!r} is not a number; weights are positive integers")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise InstanceError(f"{where}: weight {value!r} is not finite; weights are positive integers")
+    if value <= 0:
+        raise InstanceError(f"{where}: weight {value!r} is not positive; weights are positive integers")
+    if isinstance(value, int):
+        return value
+    frac = Fraction(value).limit_denominator(10**6)
+    if frac.denominator == 1 and frac == value:
+        return int(frac)
+    raise InstanceError(
+        f"{where}: weight {value!r} is not an integer. Costs are compared exactly (periods must be equal), "
+        f"so weights must be positive integers: scale every weight by a common factor "
+        f"(e.g. x{frac.denominator} makes this one {frac.numerator}) and round to the resolution you need"
+    )
+
+
+@dataclass(eq=False)
+class Instance:
+    """A transition system ``T = (Q, q0, δ, Π, L, w)`` with the mission ``φ ∧ GF π`` and the intruder model.
+
+    Build it from a file (:func:`milp_opacity.load_instance`), from a networkx
+    graph (:meth:`from_networkx`) or directly; the constructor validates.
+    """
+
+    states: Mapping[str, Iterable[str]]
+    initial: str
+    edges: Mapping[tuple[str, str], int] | Iterable[tuple[str, str, int]]
+    formula: str
+    optimize: str
+    observable: Iterable[str]
+    decoys: Iterable[str] | None = None
+    observation: str = "set"
+    name: str = "instance"
+    propositions: Iterable[str] | None = None
+    unobservable: Iterable[str] | None = None
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise InstanceError(f"name must be a non-empty string, got {self.name!r}")
+        # states and labels
+        if not isinstance(self.states, Mapping) or not self.states:
+            raise InstanceError("states must be a non-empty mapping state -> list of atomic propositions")
+        labels: dict[str, frozenset[str]] = {}
+        for raw, aps in self.states.items():
+            if not isinstance(raw, (str, int)) or isinstance(raw, bool):
+                raise InstanceError(f"state name {raw!r} must be a string")
+            s = str(raw)
+            if s in labels:
+                raise InstanceError(f"state {s!r} is declared twice")
+            if aps is None:
+                aps = []
+            if isinstance(aps, str):
+                aps = [aps]
+            aps = list(aps)
+            for ap in aps:
+                if not isinstance(ap, str) or not ap.isidentifier():
+                    raise InstanceError(
+                        f"state {s!r}: proposition {ap!r} is not a valid name (letters, digits, underscore; "
+                        "not starting with a digit)"
+                    )
+            labels[s] = frozenset(aps)
+        self.states = labels
+        self.initial = str(self.initial) if isinstance(self.initial, (str, int)) else self.initial
+        if self.initial is None or self.initial not in labels:
+            raise InstanceError(
+                f"initial state {self.initial!r} is not a declared state; declared states: {_listing(labels)}"
+                + (_suggest(str(self.initial), labels) if self.initial is not None else "")
+            )
+        # edges
+        items: Iterable[Any]
+        if isinstance(self.edges, Mapping):
+            items = [(s, t, w) for (s, t), w in self.edges.items()]
+        else:
+            items = list(self.edges)
+        edges: dict[tuple[str, str], int] = {}
+        for i, item in enumerate(items):
+            if not isinstance(item, (list, tuple)) or len(item) != 3:
+                raise InstanceError(f"edge #{i} is {item!r}; each edge is [source, target, weight]")
+            s, t, w = str(item[0]), str(item[1]), item[2]
+            for end, role in ((s, "source"), (t, "target")):
+                if end not in labels:
+                    raise InstanceError(
+                        f"edge {s} -> {t}: {role} {end!r} is not a declared state{_suggest(end, labels)}; "
+                        f"declared states: {_listing(labels)}"
+                    )
+            if (s, t) in edges:
+                raise InstanceError(f"edge {s} -> {t} is declared twice; keep one (the TS is a simple digraph)")
+            edges[(s, t)] = _as_weight(w, f"edge {s} -> {t}")
+        self.edges = edges
+        # propositions
+        used = frozenset().union(*labels.values())
+        if self.propositions is None:
+            props = used
+        else:
+            props = frozenset(str(p) for p in self.propositions)
+            for p in props:
+                if not p.isidentifier():
+                    raise InstanceError(f"proposition {p!r} is not a valid name")
+            extra = used - props
+            if extra:
+                raise InstanceError(
+                    f"labels use propositions {_listing(extra)} that are not in 'propositions' {_listing(props)}"
+                )
+        self.propositions = props
+
+        def check_aps(names: Iterable[str], what: str) -> frozenset[str]:
+            if isinstance(names, str):
+                names = [names]
+            out = set()
+            for n in names:
+                if not isinstance(n, str) or n not in props:
+                    raise InstanceError(
+                        f"{what}: {n!r} is not an atomic proposition of the instance{_suggest(str(n), props)}; "
+                        f"known propositions: {_listing(props)}"
+                    )
+                out.add(n)
+            return frozenset(out)
+
+        if not isinstance(self.optimize, str) or self.optimize not in props:
+            raise InstanceError(
+                f"optimize: {self.optimize!r} is not an atomic proposition of the instance"
+                f"{_suggest(str(self.optimize), props)}; known propositions: {_listing(props)}"
+            )
+        if self.observable is None:
+            raise InstanceError("observable: list the propositions the intruder sees (may be empty: [])")
+        obs = check_aps(self.observable, "observable")
+        if self.unobservable is not None:
+            unobs = check_aps(self.unobservable, "unobservable")
+            both = obs & unobs
+            if both:
+                raise InstanceError(
+                    f"propositions {_listing(both)} are listed as both observable and unobservable; "
+                    "each proposition is one or the other"
+                )
+            missing = props - obs - unobs
+            if missing:
+                raise InstanceError(
+                    f"propositions {_listing(missing)} are neither observable nor unobservable; "
+                    "list each proposition in exactly one of the two"
+                )
+        self.observable = obs
+        self.unobservable = props - obs
+        allowed_decoys = frozenset(self.unobservable - {self.optimize})
+        if self.decoys is None:
+            decoys = sorted(allowed_decoys)
+        else:
+            decoys_list = [self.decoys] if isinstance(self.decoys, str) else list(self.decoys)
+            decoys = []
+            for d in decoys_list:
+                if d not in allowed_decoys:
+                    why = (
+                        "it is observable" if d in obs else
+                        "it is the optimized proposition" if d == self.optimize else
+                        "it is not a proposition of the instance" + _suggest(str(d), props)
+                    )
+                    raise InstanceError(
+                        f"decoys: {d!r} cannot be a decoy ({why}); decoys are unobservable propositions "
+                        f"other than {self.optimize!r}: {_listing(allowed_decoys)}"
+                    )
+                if d not in decoys:
+                    decoys.append(d)
+        if not decoys:
+            raise InstanceError(
+                "no decoy candidate: the decoy set Γ must be a non-empty subset of the unobservable "
+                f"propositions other than optimize={self.optimize!r}, which here are {_listing(allowed_decoys)}"
+            )
+        self.decoys = tuple(decoys)
+        if self.observation not in OBSERVATION_MODELS:
+            raise InstanceError(
+                f"observation: {self.observation!r} is not an observation model; choose one of "
+                + ", ".join(OBSERVATION_MODELS)
+            )
+        if not isinstance(self.formula, str) or not self.formula.strip():
+            raise FormulaError("formula: give an LTL formula in Spot syntax (use 'true' for no extra mission)")
+        self._check_formula()
+
+    def _check_formula(self) -> None:
+        from milp_opacity.buchi.translate import formula_aps
+
+        aps = formula_aps(self.formula)
+        unknown = [a for a in aps if a not in self.propositions]
+        if unknown:
+            a = unknown[0]
+            raise FormulaError(
+                f"formula {self.formula!r} mentions {a!r}, which is not an atomic proposition of the instance"
+                f"{_suggest(a, self.propositions)}; known propositions: {_listing(self.propositions)}"
+            )
+
+    # ---- convenient views -------------------------------------------------
+    @property
+    def labels(self) -> Mapping[str, frozenset[str]]:
+        return self.states  # type: ignore[return-value]
+
+    def label(self, q: str) -> frozenset[str]:
+        return self.states[q]  # type: ignore[index]
+
+    def weight(self, s: str, t: str) -> int:
+        return self.edges[(s, t)]  # type: ignore[index]
+
+    @property
+    def successors(self) -> Mapping[str, list[str]]:
+        succ = self._cache.get("succ")
+        if succ is None:
+            succ = {q: [] for q in self.states}
+            for s, t in self.edges:  # type: ignore[union-attr]
+                succ[s].append(t)
+            self._cache["succ"] = succ
+        return succ
+
+    def observed(self, q: str) -> frozenset[str]:
+        """``L(q) ∩ Π_o``: what the intruder sees at q."""
+        return self.states[q] & self.observable  # type: ignore[operator,index]
+
+    @property
+    def mission(self) -> str:
+        """The full mission ``φ ∧ GF π`` in Spot syntax."""
+        return f"({self.formula}) & GF {self.optimize}"
+
+    def decoy_mission(self, gamma: str) -> str:
+        return f"({self.formula}) & GF {self.optimize} & GF {gamma}"
+
+    def graph(self) -> nx.DiGraph:
+        """The TS as a networkx DiGraph (node attr ``aps``, edge attr ``weight``)."""
+        g = nx.DiGraph(name=self.name)
+        for q, aps in self.states.items():
+            g.add_node(q, aps=sorted(aps))
+        for (s, t), w in self.edges.items():  # type: ignore[union-attr]
+            g.add_edge(s, t, weight=w)
+        return g
+
+    @classmethod
+    def from_networkx(
+        cls,
+        graph: nx.DiGraph,
+        *,
+        initial: Any,
+        formula: str,
+        optimize: str,
+        observable: Iterable[str],
+        decoys: Iterable[str] | None = None,
+        observation: str = "set",
+        name: str | None = None,
+        ap_attr: str = "aps",
+        weight_attr: str = "weight",
+        propositions: Iterable[str] | None = None,
+    ) -> "Instance":
+        """Build an instance from a DiGraph whose nodes carry a list of APs and whose edges carry a weight."""
+        if not isinstance(graph, nx.DiGraph) or graph.is_multigraph():
+            raise InstanceError("from_networkx needs a networkx.DiGraph (not a multigraph or undirected graph)")
+        states = {}
+        for q, data in graph.nodes(data=True):
+            aps = data.get(ap_attr, [])
+            states[str(q)] = [aps] if isinstance(aps, str) else list(aps or [])
+        edges = []
+        for s, t, data in graph.edges(data=True):
+            if weight_attr not in data:
+                raise InstanceError(f"edge {s} -> {t} has no {weight_attr!r} attribute; every edge needs a weight")
+            edges.append((str(s), str(t), data[weight_attr]))
+        return cls(
+            states=states, initial=str(initial), edges=edges, formula=formula, optimize=optimize,
+            observable=list(observable), decoys=None if decoys is None else list(decoys),
+            observation=observation, name=name or str(graph.graph.get("name") or "instance"),
+            propositions=propositions,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data in the instance-file layout (round-trips through :func:`load_instance`)."""
+        d: dict[str, Any] = {
+            "name": self.name,
+            "initial": self.initial,
+            "states": {q: sorted(aps) for q, aps in self.states.items()},
+            "edges": [[s, t, w] for (s, t), w in self.edges.items()],  # type: ignore[union-attr]
+            "formula": self.formula,
+            "optimize": self.optimize,
+            "observable": sorted(self.observable),
+            "decoys": list(self.decoys),  # type: ignore[arg-type]
+            "observation": self.observation,
+        }
+        used = frozenset().union(*self.states.values())
+        if self.propositions != used:
+            d["propositions"] = sorted(self.propositions)  # type: ignore[arg-type]
+        return d
+
+    def with_options(self, **changes: Any) -> "Instance":
+        """A copy with some mission fields changed (validated again)."""
+        d = self.to_dict()
+        d.update(changes)
+        return Instance(**d)
+
+    @property
+    def num_states(self) -> int:
+        return len(self.states)
+
+    @property
+    def num_edges(self) -> int:
+        return len(self.edges)  # type: ignore[arg-type]
