@@ -30,6 +30,21 @@ def _listing(items: Iterable[str]) -> str:
     return "{" + ", ".join(items) + "}" if items else "{} (none)"
 
 
+def _name_list(value: Any, what: str) -> list[Any]:
+    """A list of names from a string, list, tuple or set; anything else is a clear error, not a TypeError."""
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return [value]
+    if isinstance(value, Iterable) and not isinstance(value, (Mapping, bytes)):
+        items = list(value)
+        for item in items:
+            if not isinstance(item, str):
+                raise InstanceError(f"{what}: {item!r} is not a proposition name; give a list of names")
+        return items
+    raise InstanceError(f"{what}: {value!r} is not a list of proposition names")
+
+
 def _as_weight(value: Any, where: str) -> int:
     """Integer travel time; exact integral floats accepted, everything else rejected."""
     if isinstance(value, bool) or not isinstance(value, (int, float, Fraction)):
@@ -84,24 +99,21 @@ class Instance:
             s = str(raw)
             if s in labels:
                 raise InstanceError(f"state {s!r} is declared twice")
-            if aps is None:
-                aps = []
-            if isinstance(aps, str):
-                aps = [aps]
-            aps = list(aps)
+            aps = _name_list(aps, f"state {s!r}")
             for ap in aps:
-                if not isinstance(ap, str) or not ap.isidentifier():
+                if not ap.isidentifier():
                     raise InstanceError(
                         f"state {s!r}: proposition {ap!r} is not a valid name (letters, digits, underscore; "
                         "not starting with a digit)"
                     )
             labels[s] = frozenset(aps)
         self.states = labels
-        self.initial = str(self.initial) if isinstance(self.initial, (str, int)) else self.initial
-        if self.initial is None or self.initial not in labels:
+        if isinstance(self.initial, (str, int)) and not isinstance(self.initial, bool):
+            self.initial = str(self.initial)
+        if not isinstance(self.initial, str) or self.initial not in labels:
             raise InstanceError(
                 f"initial state {self.initial!r} is not a declared state; declared states: {_listing(labels)}"
-                + (_suggest(str(self.initial), labels) if self.initial is not None else "")
+                + (_suggest(self.initial, labels) if isinstance(self.initial, str) else "")
             )
         # edges
         items: Iterable[Any]
@@ -129,7 +141,7 @@ class Instance:
         if self.propositions is None:
             props = used
         else:
-            props = frozenset(str(p) for p in self.propositions)
+            props = frozenset(_name_list(self.propositions, "propositions"))
             for p in props:
                 if not p.isidentifier():
                     raise InstanceError(f"proposition {p!r} is not a valid name")
@@ -141,11 +153,9 @@ class Instance:
         self.propositions = props
 
         def check_aps(names: Iterable[str], what: str) -> frozenset[str]:
-            if isinstance(names, str):
-                names = [names]
             out = set()
-            for n in names:
-                if not isinstance(n, str) or n not in props:
+            for n in _name_list(names, what):
+                if n not in props:
                     raise InstanceError(
                         f"{what}: {n!r} is not an atomic proposition of the instance{_suggest(str(n), props)}; "
                         f"known propositions: {_listing(props)}"
@@ -181,7 +191,7 @@ class Instance:
         if self.decoys is None:
             decoys = sorted(allowed_decoys)
         else:
-            decoys_list = [self.decoys] if isinstance(self.decoys, str) else list(self.decoys)
+            decoys_list = _name_list(self.decoys, "decoys")
             decoys = []
             for d in decoys_list:
                 if d not in allowed_decoys:
@@ -214,7 +224,13 @@ class Instance:
     def _check_formula(self) -> None:
         from milp_opacity.buchi.translate import formula_aps
 
-        aps = formula_aps(self.formula)
+        try:
+            aps = formula_aps(self.formula)
+        except FormulaError as exc:  # Spot says what is wrong; add what is allowed
+            raise FormulaError(
+                f"{exc}; LTL operators: ! & | -> <-> X F G U R W M, constants true false; "
+                f"propositions: {_listing(self.propositions)}"
+            ) from None
         unknown = [a for a in aps if a not in self.propositions]
         if unknown:
             a = unknown[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import json
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,9 @@ def instance_from_dict(data: Any, source: str = "instance") -> Instance:
         raise InstanceFileError(f"{source}: not an instance file (expected a mapping with keys {', '.join(REQUIRED)})")
     unknown = [k for k in data if k not in KNOWN]
     if unknown:
-        raise InstanceFileError(f"{source}: unknown key {unknown[0]!r}; allowed keys: {', '.join(KNOWN)}")
+        close = difflib.get_close_matches(str(unknown[0]), KNOWN, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise InstanceFileError(f"{source}: unknown key {unknown[0]!r}{hint}; allowed keys: {', '.join(KNOWN)}")
     missing = [k for k in REQUIRED if k not in data]
     if missing:
         raise InstanceFileError(f"{source}: missing required key {missing[0]!r} (required: {', '.join(REQUIRED)})")
@@ -54,10 +57,15 @@ def load_instance(path: str | Path) -> Instance:
         text = p.read_text()
     except UnicodeDecodeError:
         raise InstanceFileError(f"{str(p)!r} is not a text file (instance files are YAML or JSON)") from None
+    except OSError as exc:
+        raise InstanceFileError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from None
     try:
         data = json.loads(text) if p.suffix == ".json" else yaml.safe_load(text)
     except (yaml.YAMLError, json.JSONDecodeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        mark = getattr(exc, "problem_mark", None)
+        if isinstance(exc, yaml.MarkedYAMLError) and mark is not None:  # say where, not only what
+            first = f"{exc.problem or first} (line {mark.line + 1}, column {mark.column + 1})"
         raise InstanceFileError(f"{str(p)!r} is not valid {'JSON' if p.suffix == '.json' else 'YAML'}: {first}") from None
     return instance_from_dict(data, str(p))
 

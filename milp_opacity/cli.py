@@ -1,0 +1,460 @@
+"""The ``milp-opacity`` command line: solve, check, info, methods.
+
+Contract (README.md): exit 0 on success (a certified plan, or a proof that none
+exists; for ``check``: the plan certifies), 1 when there is no plan or the plan
+fails certification, 2 on bad input or usage (one line
+``milp-opacity: error: <message>`` on stderr, never a traceback), 3 on an
+internal error (a bug; ``--verbose`` shows the traceback).  ``--out`` is
+written atomically and only on success, so a failed run leaves no file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import sys
+import tempfile
+import traceback
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from milp_opacity.errors import OpacityError, OptionError, PlanError, UnknownMethodError
+
+PROG = "milp-opacity"
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+class UsageError(OpacityError):
+    """A command-line argument that argparse cannot check by itself (bad --out path, KEY=VALUE, ...)."""
+
+
+# ---------------------------------------------------------------------------
+# small helpers
+
+
+def _progress(args: argparse.Namespace, text: str) -> None:
+    """One line on stderr before anything that can take long (stdout stays clean for --json)."""
+    if not getattr(args, "quiet", False):
+        print(text, file=sys.stderr, flush=True)
+
+
+def _warn(text: str) -> None:
+    print(f"{PROG}: warning: {text}", file=sys.stderr, flush=True)
+
+
+def _jsonable(x: Any) -> Any:
+    """json.dumps fallback: sets sorted, infinities as "inf", anything else as its string."""
+    if isinstance(x, (set, frozenset)):
+        return sorted(x)
+    if hasattr(x, "to_dict"):
+        return x.to_dict()
+    return str(x)
+
+
+def _dumps(data: Any) -> str:
+    def fix(v: Any) -> Any:
+        if isinstance(v, float) and (math.isinf(v) or math.isnan(v)):
+            return str(v)
+        if isinstance(v, dict):
+            return {str(k): fix(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [fix(x) for x in v]
+        return v
+
+    return json.dumps(fix(data), indent=2, default=_jsonable) + "\n"
+
+
+def _check_out_path(out: str | None, inputs: Sequence[str]) -> Path | None:
+    """Fail before solving (not after minutes of work) when --out cannot be written."""
+    if out is None:
+        return None
+    p = Path(out)
+    if p.is_dir():
+        raise UsageError(f"--out {out!r} is a directory; give a file name such as plan.json")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"--out {out!r}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"--out {out!r}: directory {str(parent)!r} is not writable")
+    for src in inputs:
+        if Path(src).exists() and p.exists() and p.resolve() == Path(src).resolve():
+            raise UsageError(f"--out {out!r} would overwrite the input file; choose another name")
+    return p
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    """All or nothing: a temporary file in the same directory, renamed into place; removed on any failure."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr(active: bool) -> Iterator[None]:
+    """While solving with --json, send whatever the solver prints (Python or C level) to stderr, not into the JSON."""
+    if not active:
+        yield
+        return
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+        os.dup2(2, 1)
+    except OSError:  # no real file descriptors (embedded use): the Python-level redirect still works
+        saved = None
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stderr.flush()
+        if saved is not None:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
+def _parse_option(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE``; VALUE is read as a YAML scalar (12 → int, 0.5 → float, true → bool, else a string)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip().replace("-", "_")
+    if not sep or not key or not key.isidentifier():
+        raise UsageError(f"--option {text!r}: expected KEY=VALUE, e.g. --option max_loop=12")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else raw
+    except yaml.YAMLError:
+        value = raw
+    return key, value
+
+
+def _load_plan(path: str) -> Any:
+    """A Plan from a plan file or from a saved Result (its "plan" key), with one-line errors."""
+    from milp_opacity.solve.result import Plan
+
+    p = Path(path)
+    if not p.exists():
+        raise PlanError(f"plan file {path!r} does not exist")
+    if p.is_dir():
+        raise PlanError(f"{path!r} is a directory, not a plan file")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PlanError(f"plan file {path!r} is not valid JSON: {exc}") from None
+    except OSError as exc:
+        raise PlanError(f"cannot read plan file {path!r}: {exc.strerror or exc}") from None
+    return Plan.from_dict(data)
+
+
+# ---------------------------------------------------------------------------
+# commands
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from milp_opacity.solve.registry import method_options, solve
+    from milp_opacity.solve.result import Status
+    from milp_opacity.ts.io import load_instance
+
+    out = _check_out_path(args.out, [args.file])
+    instance = load_instance(args.file)  # bad input is reported first, whatever the method
+    legal = method_options(args.method)  # UnknownMethodError names the registered methods
+    options: dict[str, Any] = {}
+    for text in args.option or []:
+        key, value = _parse_option(text)
+        options[key] = value
+    for flag, key, value in (("--solver", "solver", args.solver), ("--time-limit", "time_limit", args.time_limit)):
+        if value is None:
+            continue
+        if key not in legal:
+            _warn(f"method {args.method!r} has no {key!r} option; {flag} ignored")
+            continue
+        if key in options and options[key] != value:
+            raise UsageError(f"{flag} {value!r} contradicts --option {key}={options[key]!r}; give it once")
+        options[key] = value
+    if args.verbose and "verbose" in legal:
+        options.setdefault("verbose", True)
+    bad = [k for k in options if k not in legal]
+    if bad:
+        raise OptionError(
+            f"method {args.method!r} has no option {bad[0]!r}; its options are: "
+            + (", ".join(f"{k}={v!r}" for k, v in legal.items()) or "(none)")
+        )
+
+    backend = options.get("solver", legal.get("solver"))
+    how = f"{args.method} ({backend})" if backend else args.method
+    _progress(args, f"solving {instance.name} with {how}…")
+    with _stdout_to_stderr(args.json):
+        result = solve(instance, args.method, **options)
+
+    if args.verbose and result.log:
+        print(result.log, file=sys.stderr)
+    if args.json:
+        sys.stdout.write(_dumps(result.to_dict()))
+    else:
+        print(f"instance: {instance.name} ({instance.num_states} states, {instance.num_edges} edges) from {args.file}")
+        print(result.summary())
+        if args.verbose and result.certificate is not None:
+            print("recomputed: " + json.dumps(result.certificate.to_dict()["computed"], default=_jsonable))
+    ok = (result.plan is not None and result.status in (Status.OPTIMAL, Status.FEASIBLE)) or (
+        result.status == Status.INFEASIBLE
+    )
+    if not ok:
+        if not args.json:
+            print(f"{PROG}: no plan (status {result.status.value})" + (f": {result.message}" if result.message else ""),
+                  file=sys.stderr)
+        return EXIT_FAIL
+    if out is not None:
+        try:
+            _atomic_write(out, _dumps(result.to_dict()))
+        except OSError as exc:
+            raise UsageError(f"cannot write --out {str(out)!r}: {exc.strerror or exc}") from None
+        if not args.json:
+            print(f"result written to {out}")
+    return EXIT_OK
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from milp_opacity.certify.checker import certify
+    from milp_opacity.ts.io import load_instance
+
+    instance = load_instance(args.file)
+    plan = _load_plan(args.plan)
+    cert = certify(instance, plan, opacity=not args.run_only)
+    if args.json:
+        sys.stdout.write(_dumps(cert.to_dict()))
+    else:
+        print(f"instance: {instance.name} from {args.file}")
+        print(f"plan: {args.plan}")
+        print(plan.summary())
+        print(cert)
+        if args.verbose:
+            print("recomputed: " + json.dumps(cert.to_dict()["computed"], default=_jsonable))
+    return EXIT_OK if cert.ok else EXIT_FAIL
+
+
+def _listing(items: Any) -> str:
+    items = sorted(items)
+    return "{" + ", ".join(items) + "}"
+
+
+def _synthesizer_sizes(instance: Any, gamma: str) -> dict[str, Any] | str:
+    """Sizes of the bipartite synthesizer, or why they are not available (the module may not exist yet)."""
+    try:
+        from milp_opacity.synthesizer.bipartite import build_synthesizer
+    except ImportError as exc:
+        if isinstance(exc, ModuleNotFoundError) and exc.name not in ("milp_opacity.synthesizer.bipartite", None):
+            raise
+        return "not available (milp_opacity.synthesizer.bipartite.build_synthesizer is not in this build)"
+    try:
+        return dict(build_synthesizer(instance, gamma).sizes())
+    except OpacityError as exc:
+        return f"not available: {exc}"
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from milp_opacity.buchi.translate import buchi
+    from milp_opacity.product.product import build_product
+    from milp_opacity.ts.io import load_instance
+
+    instance = load_instance(args.file)
+    _progress(args, f"building automata and products for {instance.name}…")
+    missions = [("phi & GF pi", None, instance.mission)] + [
+        (f"phi & GF pi & GF {g}", g, instance.decoy_mission(g)) for g in instance.decoys
+    ]
+    automata = []
+    for label, gamma, formula in missions:
+        aut = buchi(formula)
+        prod = build_product(instance, formula)
+        entry: dict[str, Any] = {
+            "mission": label, "gamma": gamma, "formula": formula,
+            "buchi": {"states": aut.num_states, "edges": aut.num_edges, "accepting": len(aut.accepting)},
+            "product": prod.sizes(),
+        }
+        if gamma is not None and not args.no_synthesizer:
+            entry["synthesizer"] = _synthesizer_sizes(instance, gamma)
+        automata.append(entry)
+    info = {
+        "name": instance.name,
+        "file": args.file,
+        "states": instance.num_states,
+        "edges": instance.num_edges,
+        "initial": instance.initial,
+        "propositions": sorted(instance.propositions),
+        "observable": sorted(instance.observable),
+        "unobservable": sorted(instance.unobservable),
+        "optimize": instance.optimize,
+        "decoys": list(instance.decoys),
+        "observation": instance.observation,
+        "formula": instance.formula,
+        "automata": automata,
+    }
+    if args.json:
+        sys.stdout.write(_dumps(info))
+        return EXIT_OK
+    print(f"instance: {instance.name} ({args.file})")
+    print(f"transition system: {instance.num_states} states, {instance.num_edges} edges, initial {instance.initial}")
+    print(f"propositions: {_listing(instance.propositions)}")
+    print(f"  observable:   {_listing(instance.observable)}")
+    print(f"  unobservable: {_listing(instance.unobservable)}")
+    print(f"  optimize pi:  {instance.optimize}")
+    print(f"  decoys Gamma: {_listing(instance.decoys)}")
+    print(f"observation model: {instance.observation}")
+    print(f"formula phi: {instance.formula}")
+    width = max(len(e["mission"]) for e in automata)
+    print("Büchi automata (Spot, state-based) and products T x B (reachable part):")
+    for e in automata:
+        b, p = e["buchi"], e["product"]
+        print(f"  {e['mission']:<{width}}  Büchi {b['states']} states / {b['edges']} edges / {b['accepting']} accepting;"
+              f"  product {p['states']} states / {p['edges']} edges / {p['accepting']} accepting")
+    if not args.no_synthesizer and instance.decoys:
+        print("bipartite synthesizers:")
+        for e in automata[1:]:
+            s = e["synthesizer"]
+            shown = s if isinstance(s, str) else ", ".join(f"{k} {v}" for k, v in s.items())
+            print(f"  gamma = {e['gamma']}: {shown}")
+    return EXIT_OK
+
+
+def cmd_methods(args: argparse.Namespace) -> int:
+    from milp_opacity.solve import registry
+
+    rows = []
+    for name in registry.METHODS:
+        row: dict[str, Any] = {"method": name, "default": name == registry.DEFAULT_METHOD}
+        try:
+            fn = registry._load(name)
+            row["available"] = True
+            row["options"] = registry.method_options(name)
+            row["description"] = ((fn.__doc__ or "").strip().splitlines() or [""])[0]
+        except UnknownMethodError:
+            row.update(available=False, options={}, description="not available in this build")
+        except Exception as exc:  # a half-written solver module must not break the listing
+            row.update(available=False, options={}, description=f"broken: {type(exc).__name__}: {exc}")
+        rows.append(row)
+    if args.json:
+        sys.stdout.write(_dumps(rows))
+        return EXIT_OK
+    for row in rows:
+        head = row["method"] + (" (default)" if row["default"] else "")
+        print(f"{head}: {row['description']}")
+        if row["available"]:
+            opts = ", ".join(f"{k}={v!r}" for k, v in row["options"].items()) or "(no options)"
+            print(f"    options: {opts}")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------
+# parser and entry point
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from milp_opacity import __version__
+    from milp_opacity.solve.registry import DEFAULT_METHOD
+
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Opacity-preserving optimal path planning for LTL missions (see README.md and docs/).",
+        epilog="exit codes: 0 success, 1 no plan / plan fails certification, 2 bad input or usage, 3 internal error",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    def common(p: argparse.ArgumentParser, json_help: str) -> None:
+        p.add_argument("--json", action="store_true", help=json_help)
+        p.add_argument("--verbose", "-v", action="store_true", help="more detail (solver log, recomputed values)")
+        p.add_argument("--quiet", "-q", action="store_true", help="no progress line on stderr")
+
+    p = sub.add_parser("solve", help="find an optimal opaque plan", description="Find an optimal opaque plan.")
+    p.add_argument("file", metavar="FILE", help="instance file (YAML or JSON, see docs/instance_format.md)")
+    p.add_argument("--method", "-m", default=DEFAULT_METHOD,
+                   help=f"solver method (default: {DEFAULT_METHOD}; see 'milp-opacity methods')")
+    p.add_argument("--solver", "-s", help="MILP backend for methods with a 'solver' option (e.g. highs, cbc, glpk)")
+    p.add_argument("--time-limit", "-t", type=_positive_float, metavar="S",
+                   help="time limit in seconds, for methods with a 'time_limit' option")
+    p.add_argument("--option", "-o", action="append", metavar="KEY=VALUE",
+                   help="a method option, repeatable (see 'milp-opacity methods')")
+    p.add_argument("--out", metavar="PLAN.json",
+                   help="write the result (with its plan) as JSON, atomically, only on success")
+    common(p, "print the result as JSON (Result.to_dict())")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("check", help="certify a plan against an instance",
+                       description="Recompute every condition of a plan (or of a saved result's plan).")
+    p.add_argument("file", metavar="FILE", help="instance file")
+    p.add_argument("plan", metavar="PLAN.json", help="plan file, or a result file written by 'solve --out'")
+    p.add_argument("--run-only", action="store_true",
+                   help="check only the run rho (mission and costs), not opacity (for unconstrained plans)")
+    common(p, "print the certificate as JSON")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("info", help="sizes of the instance, its automata, products and synthesizers",
+                       description="Sizes of the TS, the Büchi automata, the products and the synthesizers.")
+    p.add_argument("file", metavar="FILE", help="instance file")
+    p.add_argument("--no-synthesizer", action="store_true", help="skip the (possibly large) bipartite synthesizers")
+    common(p, "print the sizes as JSON")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("methods", help="list the registered methods and their options")
+    common(p, "print the list as JSON")
+    p.set_defaults(func=cmd_methods)
+    return parser
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: the time limit must be a positive number of seconds")
+    return value
+
+
+def _safe_streams() -> None:
+    """Never die on a non-UTF-8 terminal because of a ρ or an ω."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
+        except (AttributeError, ValueError):
+            pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``milp-opacity``; returns the exit code (see the module docstring)."""
+    _safe_streams()
+    parser = build_parser()
+    args = parser.parse_args(argv)  # usage errors: argparse prints usage + message, exits 2
+    try:
+        return int(args.func(args))
+    except OpacityError as exc:
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"{PROG}: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK
+    except Exception as exc:  # a bug, not bad input: one line, the traceback only on request
+        if getattr(args, "verbose", False):
+            traceback.print_exc()
+        print(f"{PROG}: internal error: {type(exc).__name__}: {exc} (this is a bug; --verbose shows the traceback)",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

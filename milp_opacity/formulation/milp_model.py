@@ -1,0 +1,257 @@
+"""The Pyomo model of the opaque-planning MILP (set observation model).
+
+Two runs share the model: ``rho`` (the plan) and ``xi`` (the decoy).  Each has
+a *loop* (an integer circulation on a :class:`LoopGraph`, connected by a
+single-commodity flow from a chosen root) and a *prefix* (an integer walk on
+the product from an initial state to the loop, connected from its start).
+They are coupled by the observed set ``E`` (one binary per observable
+proposition) and the period ``P``: loop weight ``= m · P`` with the product
+multiplicity ``m`` chosen by binaries (a product loop may go round the TS loop
+``m`` times).  ``rho`` lives on the clock-lifted product, so its surveillance
+cost ``J_rho`` is linear; ``xi``'s ratio condition and both runs' primitivity
+are order-dependent and are checked on the decoded circuits (docs/formulation.md).
+
+Every variable and constraint family has a name that reads like the
+formulation; ``ModelMap`` is what turns a solution back into runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import pyomo.environ as pyo
+
+from milp_opacity.formulation.lifted import LoopGraph
+from milp_opacity.product.product import Product
+from milp_opacity.ts.instance import Instance
+
+
+@dataclass
+class ModelBounds:
+    """Bounds the model is exact within (all reported in the result)."""
+
+    max_period: int  # P ≤ max_period
+    max_gap: int  # J_rho ≤ max_gap (the clock bound of rho's lifted graph)
+    max_multiplicity: int  # product loop = TS loop repeated m ≤ this many times (|B| makes it exact)
+    max_prefix_repeats: int  # a prefix edge is used at most this often (|Π_o|+1 makes it exact)
+
+
+@dataclass
+class ModelMap:
+    """What is needed to map a solution back to TS runs and to add cuts."""
+
+    instance: Instance
+    product: Product
+    graphs: dict[str, LoopGraph]
+    bounds: ModelBounds
+    weights: tuple[int, int]  # (K_J, K_P): objective = K_J*J_rho + K_P*P + prefix_cost_rho
+    cuts: int = 0
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+RUNS = ("rho", "xi")
+
+
+def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds: ModelBounds) -> tuple[pyo.ConcreteModel, ModelMap]:
+    m = pyo.ConcreteModel(name=f"opacity_{inst.name}")
+    pmax, mult = bounds.max_period, bounds.max_multiplicity
+    obs_aps = sorted(inst.observable)  # type: ignore[arg-type]
+    nprod = prod.num_states
+    pedges = prod.edges()
+    pin: list[list[int]] = [[] for _ in range(nprod)]
+    pout: list[list[int]] = [[] for _ in range(nprod)]
+    for j, (a, b) in enumerate(pedges):
+        pout[a].append(j)
+        pin[b].append(j)
+    pw = [prod.weight(a, b) for a, b in pedges]
+    maxout = [max((prod.weight(v, u) for u in prod.succ[v]), default=0) for v in range(nprod)]
+    cmax = bounds.max_prefix_repeats * sum(maxout)
+    k_p = cmax + 1
+    k_j = (pmax + 1) * k_p
+
+    m.period = pyo.Var(within=pyo.PositiveIntegers, bounds=(1, pmax), doc="P: the common minimal period")
+    m.observed = pyo.Var(obs_aps, within=pyo.Binary, doc="E: observable propositions seen by the intruder")
+    m.decoy_choice = pyo.Var(list(inst.decoys), within=pyo.Binary, doc="the decoy proposition gamma")  # type: ignore[arg-type]
+    m.one_decoy = pyo.Constraint(expr=sum(m.decoy_choice[g] for g in inst.decoys) == 1)  # type: ignore[union-attr]
+
+    for run in RUNS:
+        g = graphs[run]
+        b = pyo.Block()
+        setattr(m, run, b)
+        N, E = range(g.num_nodes), range(g.num_edges)
+        ucap = [max(1, (mult * pmax) // w) for w in g.edge_weight]
+        # --- loop: circulation ------------------------------------------------
+        b.loop_count = pyo.Var(E, within=pyo.NonNegativeIntegers, bounds=lambda _, e: (0, ucap[e]),
+                               doc="times the loop uses each edge")
+        b.loop_used = pyo.Var(E, within=pyo.Binary, doc="edge in the loop's support")
+        b.count_needs_used = pyo.Constraint(E, rule=lambda b, e: b.loop_count[e] <= ucap[e] * b.loop_used[e])
+        b.used_needs_count = pyo.Constraint(E, rule=lambda b, e: b.loop_used[e] <= b.loop_count[e])
+        b.flow_conservation = pyo.Constraint(
+            N, rule=lambda b, i: sum(b.loop_count[e] for e in g.in_edges[i]) == sum(b.loop_count[e] for e in g.out_edges[i]))
+        b.on_loop = pyo.Var(N, within=pyo.Binary, doc="node visited by the loop")
+        b.on_loop_if_entered = pyo.Constraint(
+            [(i, e) for i in N for e in g.in_edges[i]], rule=lambda b, i, e: b.on_loop[i] >= b.loop_used[e])
+        b.on_loop_only_if_entered = pyo.Constraint(
+            N, rule=lambda b, i: b.on_loop[i] <= sum(b.loop_used[e] for e in g.in_edges[i]))
+        # --- loop: one closed walk (connectivity from a root) ------------------
+        b.root = pyo.Var(N, within=pyo.Binary, doc="root of the connectivity flow")
+        b.one_root = pyo.Constraint(expr=sum(b.root[i] for i in N) == 1)
+        b.root_on_loop = pyo.Constraint(N, rule=lambda b, i: b.root[i] <= b.on_loop[i])
+        cap = max(1, g.num_nodes - 1)
+        b.conn_flow = pyo.Var(E, within=pyo.NonNegativeReals, bounds=(0, cap), doc="connectivity commodity")
+        b.conn_flow_on_support = pyo.Constraint(E, rule=lambda b, e: b.conn_flow[e] <= cap * b.loop_used[e])
+        b.connectivity = pyo.Constraint(N, rule=lambda b, i: sum(b.conn_flow[e] for e in g.in_edges[i])
+                                        - sum(b.conn_flow[e] for e in g.out_edges[i]) >= b.on_loop[i] - g.num_nodes * b.root[i])
+        # --- loop visits -----------------------------------------------------
+        acc = [i for i in N if g.node_product(i) in prod.accepting]
+        b.accepting_visit = pyo.Constraint(expr=sum(b.on_loop[i] for i in acc) >= 1)
+        pi_nodes = [i for i in N if inst.optimize in prod.label(g.node_product(i))]
+        b.pi_visit = pyo.Constraint(expr=sum(b.on_loop[i] for i in pi_nodes) >= 1)
+        loop_products = sorted({g.node_product(i) for i in N})
+        by_product: dict[int, list[int]] = {v: [] for v in loop_products}
+        for i in N:
+            by_product[g.node_product(i)].append(i)
+        b.product_on_loop = pyo.Var(loop_products, within=pyo.Binary, doc="product state visited by the loop")
+        b.product_on_loop_lb = pyo.Constraint(
+            [(v, i) for v in loop_products for i in by_product[v]], rule=lambda b, v, i: b.product_on_loop[v] >= b.on_loop[i])
+        b.product_on_loop_ub = pyo.Constraint(
+            loop_products, rule=lambda b, v: b.product_on_loop[v] <= sum(b.on_loop[i] for i in by_product[v]))
+        # --- period: loop weight = m * P --------------------------------------
+        b.loop_weight = pyo.Expression(expr=sum(g.edge_weight[e] * b.loop_count[e] for e in E))
+        M = range(1, mult + 1)
+        b.multiplicity = pyo.Var(M, within=pyo.Binary, doc="the product loop goes m times round the TS loop")
+        b.one_multiplicity = pyo.Constraint(expr=sum(b.multiplicity[k] for k in M) == 1)
+        # The TS loop of one period, z: a TS circulation of weight exactly P; the product loop
+        # projects onto z repeated m times.  This makes "loop weight = m·P" linear and rules out
+        # claims like "period 4" for a loop whose TS edge counts are not m-fold.
+        ts_edges = sorted({(prod.ts_state(g.node_product(a)), prod.ts_state(g.node_product(c))) for a, c in g.edges})
+        ts_w = {te: inst.weight(*te) for te in ts_edges}
+        over: dict[tuple[str, str], list[int]] = {te: [] for te in ts_edges}
+        for e, (a, c) in enumerate(g.edges):
+            over[(prod.ts_state(g.node_product(a)), prod.ts_state(g.node_product(c)))].append(e)
+        b.period_count = pyo.Var(ts_edges, within=pyo.NonNegativeIntegers, bounds=lambda _, *te: (0, pmax // ts_w[te]),
+                                 doc="times one period z of the TS loop uses each TS edge")
+        b.period_weight_is_P = pyo.Constraint(expr=sum(ts_w[te] * b.period_count[te] for te in ts_edges) == m.period)
+        ts_nodes = sorted({q for te in ts_edges for q in te})
+        b.period_conservation = pyo.Constraint(ts_nodes, rule=lambda b, q: sum(
+            b.period_count[te] for te in ts_edges if te[1] == q) == sum(b.period_count[te] for te in ts_edges if te[0] == q))
+        big = {te: mult * pmax // ts_w[te] for te in ts_edges}
+        pairs = [(k, te) for k in M for te in ts_edges]
+        b.projection_le = pyo.Constraint(pairs, rule=lambda b, k, *te: sum(b.loop_count[e] for e in over[te])
+                                         - k * b.period_count[te] <= big[te] * (1 - b.multiplicity[k]))
+        b.projection_ge = pyo.Constraint(pairs, rule=lambda b, k, *te: sum(b.loop_count[e] for e in over[te])
+                                         - k * b.period_count[te] >= -big[te] * (1 - b.multiplicity[k]))
+        # --- prefix: a walk on the product from an initial state to the loop -----
+        PE, PV = range(len(pedges)), range(nprod)
+        ucap_p = bounds.max_prefix_repeats
+        b.prefix_count = pyo.Var(PE, within=pyo.NonNegativeIntegers, bounds=(0, ucap_p), doc="times the prefix uses an edge")
+        b.prefix_used = pyo.Var(PE, within=pyo.Binary)
+        b.prefix_count_needs_used = pyo.Constraint(PE, rule=lambda b, e: b.prefix_count[e] <= ucap_p * b.prefix_used[e])
+        b.prefix_used_needs_count = pyo.Constraint(PE, rule=lambda b, e: b.prefix_used[e] <= b.prefix_count[e])
+        b.prefix_start = pyo.Var(list(prod.initial), within=pyo.Binary, doc="initial product state of the run")
+        b.one_start = pyo.Constraint(expr=sum(b.prefix_start[v] for v in prod.initial) == 1)
+        b.prefix_entry = pyo.Var(loop_products, within=pyo.Binary, doc="where the prefix enters the loop")
+        b.one_entry = pyo.Constraint(expr=sum(b.prefix_entry[v] for v in loop_products) == 1)
+        b.entry_on_loop = pyo.Constraint(loop_products, rule=lambda b, v: b.prefix_entry[v] <= b.product_on_loop[v])
+
+        def start(b: Any, v: int) -> Any:
+            return b.prefix_start[v] if v in prod.initial else 0
+
+        def entry(b: Any, v: int) -> Any:
+            return b.prefix_entry[v] if v in by_product else 0
+
+        b.prefix_conservation = pyo.Constraint(PV, rule=lambda b, v: sum(b.prefix_count[e] for e in pout[v])
+                                               - sum(b.prefix_count[e] for e in pin[v]) == start(b, v) - entry(b, v))
+        b.prefix_visit = pyo.Var(PV, within=pyo.Binary, doc="product state visited by the prefix")
+        b.prefix_visit_start = pyo.Constraint(list(prod.initial), rule=lambda b, v: b.prefix_visit[v] >= b.prefix_start[v])
+        b.prefix_visit_if_entered = pyo.Constraint(
+            [(v, e) for v in PV for e in pin[v]], rule=lambda b, v, e: b.prefix_visit[v] >= b.prefix_used[e])
+        b.prefix_visit_only_if_entered = pyo.Constraint(
+            PV, rule=lambda b, v: b.prefix_visit[v] <= start(b, v) + sum(b.prefix_used[e] for e in pin[v]))
+        pcap = max(1, nprod)
+        b.prefix_conn_flow = pyo.Var(PE, within=pyo.NonNegativeReals, bounds=(0, pcap))
+        b.prefix_conn_on_support = pyo.Constraint(PE, rule=lambda b, e: b.prefix_conn_flow[e] <= pcap * b.prefix_used[e])
+        b.prefix_connectivity = pyo.Constraint(
+            PV, rule=lambda b, v: sum(b.prefix_conn_flow[e] for e in pin[v]) - sum(b.prefix_conn_flow[e] for e in pout[v])
+            >= b.prefix_visit[v] - pcap * start(b, v))
+        b.prefix_cost = pyo.Expression(expr=sum(pw[e] * b.prefix_count[e] for e in PE))
+        # --- observation coupling E(rho) = E(xi) = observed ---------------------
+        obs_pairs = []
+        for a in obs_aps:
+            for v in PV:
+                if a in prod.label(v):
+                    obs_pairs.append((a, v))
+        b.observed_by_prefix = pyo.Constraint(obs_pairs, rule=lambda b, a, v: m.observed[a] >= b.prefix_visit[v])
+        loop_obs_pairs = [(a, v) for a, v in obs_pairs if v in by_product]
+        b.observed_by_loop = pyo.Constraint(loop_obs_pairs, rule=lambda b, a, v: m.observed[a] >= b.product_on_loop[v])
+        b.observed_only_if_seen = pyo.Constraint(obs_aps, rule=lambda b, a: m.observed[a] <= sum(
+            b.prefix_visit[v] for aa, v in obs_pairs if aa == a) + sum(b.product_on_loop[v] for aa, v in loop_obs_pairs if aa == a))
+
+    # --- rho: surveillance cost on the lifted graph -------------------------
+    g = graphs["rho"]
+    gap_edges = [e for e in range(g.num_edges) if g.edge_gap[e] is not None]
+    m.J_rho = pyo.Var(within=pyo.NonNegativeReals, bounds=(0, bounds.max_gap), doc="J_rho(pi): max gap of rho")
+    m.J_rho_covers_gaps = pyo.Constraint(gap_edges, rule=lambda m, e: m.J_rho >= g.edge_gap[e] * m.rho.loop_used[e])
+    # --- xi: visits the chosen decoy ----------------------------------------
+    gx = graphs["xi"]
+    m.xi_visits_decoy = pyo.Constraint(list(inst.decoys), rule=lambda m, gam: sum(  # type: ignore[arg-type]
+        m.xi.on_loop[i] for i in range(gx.num_nodes) if gam in prod.label(gx.node_product(i))) >= m.decoy_choice[gam])
+    # --- objective: J_rho, then P, then rho's prefix cost (exact integer weights) --
+    m.objective = pyo.Objective(expr=k_j * m.J_rho + k_p * m.period + m.rho.prefix_cost, sense=pyo.minimize)
+    m.cuts = pyo.ConstraintList(doc="safe no-good cuts on loop supports no circuit can realise")
+    m.cut_vars = pyo.VarList(within=pyo.Binary)
+    mm = ModelMap(inst, prod, graphs, bounds, (k_j, k_p))
+    return m, mm
+
+
+def loop_solution(m: pyo.ConcreteModel, run: str, g: LoopGraph) -> tuple[dict[int, int], int]:
+    """(edge -> count, multiplicity m) of a run's loop in the incumbent."""
+    b = getattr(m, run)
+    counts = {e: int(round(pyo.value(b.loop_count[e]))) for e in range(g.num_edges)}
+    counts = {e: c for e, c in counts.items() if c > 0}
+    mult = next(k for k in b.multiplicity if pyo.value(b.multiplicity[k]) > 0.5)
+    return counts, mult
+
+
+def prefix_solution(m: pyo.ConcreteModel, run: str, prod: Product) -> tuple[dict[int, int], int, int]:
+    """(product edge -> count, start node, entry node) of a run's prefix."""
+    b = getattr(m, run)
+    counts = {e: int(round(pyo.value(b.prefix_count[e]))) for e in b.prefix_count}
+    counts = {e: c for e, c in counts.items() if c > 0}
+    start = next(v for v in b.prefix_start if pyo.value(b.prefix_start[v]) > 0.5)
+    entry = next(v for v in b.prefix_entry if pyo.value(b.prefix_entry[v]) > 0.5)
+    return counts, start, entry
+
+
+def nogood_terms(m: pyo.ConcreteModel, run: str, g: LoopGraph, counts: dict[int, int], mult: int) -> list[Any]:
+    """Terms whose sum is ≥ 1 exactly when the run's loop differs from (counts, mult).
+
+    ``Σ_{e∉supp} used_e + Σ_{e∈supp} (up_e + down_e) + (1 - multiplicity_m)`` with
+    ``up_e ⇒ count_e ≥ x*_e+1`` and ``down_e ⇒ count_e ≤ x*_e-1``: nothing but that one
+    vector is excluded, so a cut never removes another support or multiplicity.
+    """
+    b = getattr(m, run)
+    terms: list[Any] = [1 - b.multiplicity[mult]]
+    for e in range(g.num_edges):
+        x = counts.get(e, 0)
+        if x == 0:
+            terms.append(b.loop_used[e])
+            continue
+        ub = b.loop_count[e].ub
+        up, down = m.cut_vars.add(), m.cut_vars.add()
+        if x + 1 <= ub:
+            m.cuts.add(b.loop_count[e] >= (x + 1) * up)
+        else:
+            up.fix(0)
+        m.cuts.add(b.loop_count[e] <= x - 1 + (ub - x + 1) * (1 - down))
+        terms.extend([up, down])
+    return terms
+
+
+def add_nogood(m: pyo.ConcreteModel, parts: list[tuple[str, LoopGraph, dict[int, int], int]]) -> None:
+    """Cut off one combination of loops (one part: that loop alone; several: that joint choice)."""
+    terms: list[Any] = []
+    for run, g, counts, mult in parts:
+        terms += nogood_terms(m, run, g, counts, mult)
+    m.cuts.add(sum(terms) >= 1)

@@ -1,0 +1,123 @@
+"""MILP backends reachable through Pyomo, detected at run time.
+
+HiGHS (``highspy``, Pyomo's ``appsi_highs``) is the default; others are used by
+name when installed.  Options are translated per backend so that ``time_limit``,
+``mip_gap``, ``threads`` and ``verbose`` mean the same thing everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import pyomo.environ as pyo
+
+from milp_opacity.errors import OptionError, SolverNotAvailableError
+
+BACKENDS: dict[str, tuple[str, str]] = {
+    # name: (Pyomo solver name, how to install)
+    "highs": ("appsi_highs", "pip install highspy"),
+    "cbc": ("cbc", "apt-get install coinor-cbc (Debian) or conda install coin-or-cbc"),
+    "glpk": ("glpk", "apt-get install glpk-utils (Debian)"),
+    "scip": ("scip", "install the SCIP binary (scipopt.org) so that 'scip' is on PATH"),
+    "gurobi": ("gurobi", "install Gurobi with a license (gurobi_cl on PATH)"),
+    "cplex": ("cplex", "install CPLEX (cplex on PATH)"),
+}
+
+
+def backend_available(name: str) -> bool:
+    if name not in BACKENDS:
+        return False
+    try:
+        return bool(pyo.SolverFactory(BACKENDS[name][0]).available(exception_flag=False))
+    except Exception:
+        return False
+
+
+def available_backends() -> list[str]:
+    return [n for n in BACKENDS if backend_available(n)]
+
+
+@dataclass
+class SolveOutcome:
+    status: str  # "optimal" | "infeasible" | "time_limit" | "feasible" | "error"
+    objective: float | None
+    bound: float | None
+    nodes: int | None
+    log: str
+
+
+def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads: int | None, verbose: bool) -> Any:
+    if name not in BACKENDS:
+        raise OptionError(f"unknown solver {name!r}; known: {', '.join(BACKENDS)} (installed here: "
+                          f"{', '.join(available_backends()) or 'none'})")
+    pyomo_name, how = BACKENDS[name]
+    if not backend_available(name):
+        raise SolverNotAvailableError(
+            f"solver {name!r} (Pyomo {pyomo_name!r}) is not available on this machine: {how}; installed here: "
+            f"{', '.join(available_backends()) or 'none'}")
+    if not (0 <= mip_gap < 1):
+        raise OptionError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
+    opt = pyo.SolverFactory(pyomo_name)
+    if name == "highs":
+        hopts: dict[str, Any] = {"mip_rel_gap": mip_gap, "mip_abs_gap": 0.5 if mip_gap == 0 else 1e-6}
+        if time_limit is not None:
+            opt.config.time_limit = time_limit
+        if threads:
+            hopts["threads"] = threads
+        opt.highs_options = hopts
+    elif name == "cbc":
+        opt.options["ratioGap"] = mip_gap
+        opt.options["allowableGap"] = 0.5 if mip_gap == 0 else 0
+        if time_limit is not None:
+            opt.options["seconds"] = max(1, int(math.ceil(time_limit)))
+        if threads:
+            opt.options["threads"] = threads
+    elif name == "glpk":
+        opt.options["mipgap"] = mip_gap
+        if time_limit is not None:
+            opt.options["tmlim"] = max(1, int(math.ceil(time_limit)))
+    elif name == "scip":
+        opt.options["limits/gap"] = mip_gap
+        if time_limit is not None:
+            opt.options["limits/time"] = time_limit
+    elif name in ("gurobi", "cplex"):
+        opt.options["mipgap" if name == "cplex" else "MIPGap"] = mip_gap
+        if time_limit is not None:
+            opt.options["timelimit" if name == "cplex" else "TimeLimit"] = time_limit
+    return opt
+
+
+def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, time_limit: float | None) -> SolveOutcome:
+    """Solve and load the incumbent (if any); normalise the termination into a short status."""
+    from pyomo.opt import TerminationCondition as TC
+
+    if name == "highs" and time_limit is not None:
+        opt.config.time_limit = max(0.01, time_limit)
+    res = opt.solve(model, tee=verbose, load_solutions=False)
+    tc = res.solver.termination_condition
+    has_sol = len(res.solution) > 0 and tc not in (TC.infeasible, TC.infeasibleOrUnbounded)
+    if has_sol:
+        model.solutions.load_from(res)
+    lb = getattr(res.problem, "lower_bound", None)
+    ub = getattr(res.problem, "upper_bound", None)
+    lb = None if lb is None or (isinstance(lb, float) and math.isinf(lb)) else float(lb)
+    ub = None if ub is None or (isinstance(ub, float) and math.isinf(ub)) else float(ub)
+    nodes = None
+    if name == "highs":
+        try:
+            nodes = int(opt._solver_model.getInfo().mip_node_count)
+        except Exception:
+            nodes = None
+    if tc == TC.optimal:
+        status = "optimal"
+    elif tc in (TC.infeasible, TC.infeasibleOrUnbounded):
+        status = "infeasible"
+    elif tc in (TC.maxTimeLimit, TC.maxIterations):
+        status = "time_limit" if not has_sol else "feasible_time_limit"
+    elif has_sol:
+        status = "feasible"
+    else:
+        status = "error"
+    return SolveOutcome(status, ub if has_sol else None, lb, nodes, str(res.solver.message or ""))

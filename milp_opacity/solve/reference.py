@@ -1,0 +1,296 @@
+"""Exhaustive reference solver: every lasso within explicit bounds, SPEC §4 checked directly.
+
+It is the arbiter for the other solvers, so it is written to be obviously right
+rather than fast: it enumerates every run (each exactly once, as its canonical
+lasso), computes the costs with :mod:`milp_opacity.runs.semantics` and decides
+satisfaction with Spot.  The only shortcuts are provably safe ones:
+
+* a run whose loop never visits ``π`` (or ``γ``) cannot satisfy ``GF π``
+  (``GF γ``), so Spot is not asked;
+* a decoy candidate whose ratio ``J_ξ(π)/J_ξ(γ)`` is not an integer ``≥ 1`` is
+  discarded before Spot is asked;
+* Spot is asked about *label words* in canonical form (primitive loop, shortest
+  prefix), so runs with the same trace share one (cached) call;
+* candidate runs ``ρ`` are examined in objective order and the first opaque one
+  is returned: everything after it is no better.
+
+Bounds: a run is within ``(max_prefix_steps, max_loop_steps)`` iff its
+canonical lasso (shortest prefix, primitive loop) has at most that many prefix
+and loop states; the answer is optimal (or the instance infeasible) among those
+runs and the bounds travel in ``Result.bounds``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Hashable, Iterator
+from dataclasses import dataclass
+
+from milp_opacity.buchi.translate import accepts_lasso
+from milp_opacity.errors import OptionError
+from milp_opacity.runs.lasso import Lasso, primitive_root_length
+from milp_opacity.runs.semantics import (
+    ObsWord,
+    canonical_word,
+    observation,
+    period,
+    prefix_cost,
+    surveillance_cost,
+)
+from milp_opacity.solve.plan_builder import build_plan
+from milp_opacity.solve.result import Plan, Result, Status, Termination
+from milp_opacity.ts.instance import Instance
+
+METHOD = "reference"
+
+
+class _Timeout(Exception):
+    """Raised internally when the time limit is hit."""
+
+
+@dataclass
+class _Run:
+    """One run with the numbers every condition of SPEC §4 needs (Spot answers are computed lazily)."""
+
+    lasso: Lasso
+    j_pi: float
+    period: int
+    prefix_cost: int
+    observation: frozenset[str] | ObsWord
+    word: ObsWord  # the canonical label word (what Spot reads), shared by runs with the same trace
+
+    @property
+    def order(self) -> tuple[float, int, int, int, tuple[str, ...], tuple[str, ...]]:
+        """SPEC §4 objective (J, period, prefix cost), then a deterministic tie-break (shorter, then by names)."""
+        lasso = self.lasso
+        return (self.j_pi, self.period, self.prefix_cost, len(lasso.prefix) + len(lasso.loop), lasso.prefix,
+                lasso.loop)
+
+
+def primitive_loops(inst: Instance, max_loop_steps: int) -> dict[str, list[tuple[str, ...]]]:
+    """For every state ``s``: the primitive closed walks ``(s, y1, …, y_{l-1})`` with ``l ≤ max_loop_steps``."""
+    succ = inst.successors
+    out: dict[str, list[tuple[str, ...]]] = {s: [] for s in inst.states}
+    for s in inst.states:
+        stack: list[tuple[str, ...]] = [(s,)]
+        while stack:
+            walk = stack.pop()
+            if (walk[-1], s) in inst.edges and primitive_root_length(walk) == len(walk):  # type: ignore[operator]
+                out[s].append(walk)
+            if len(walk) < max_loop_steps:
+                stack.extend(walk + (t,) for t in succ[walk[-1]])
+        out[s].sort()
+    return out
+
+
+def prefix_walks(inst: Instance, max_prefix_steps: int) -> Iterator[tuple[str, ...]]:
+    """Every walk from ``q0`` with 1..max_prefix_steps states (the empty prefix is handled by the caller)."""
+    if max_prefix_steps < 1:
+        return
+    stack: list[tuple[str, ...]] = [(inst.initial,)]
+    while stack:
+        walk = stack.pop()
+        yield walk
+        if len(walk) < max_prefix_steps:
+            stack.extend(walk + (t,) for t in inst.successors[walk[-1]])
+
+
+def enumerate_runs(inst: Instance, max_prefix_steps: int, max_loop_steps: int) -> Iterator[Lasso]:
+    """Every run within the bounds exactly once, as its canonical lasso.
+
+    A lasso is canonical iff its loop is primitive and the prefix cannot be
+    shortened (empty, or its last state differs from the loop's last state);
+    see :func:`milp_opacity.runs.lasso.canonical`.
+    """
+    loops = primitive_loops(inst, max_loop_steps)
+    for loop in loops[inst.initial]:
+        yield Lasso((), loop)
+    for pre in prefix_walks(inst, max_prefix_steps):
+        last = pre[-1]
+        for s in inst.successors[last]:
+            for loop in loops[s]:
+                if loop[-1] != last:
+                    yield Lasso(pre, loop)
+
+
+def _label_word(inst: Instance, lasso: Lasso) -> ObsWord:
+    return canonical_word([inst.label(q) for q in lasso.prefix], [inst.label(q) for q in lasso.loop])
+
+
+class _Search:
+    """The state of one reference search: runs, lazily computed Spot answers, statistics."""
+
+    def __init__(self, inst: Instance, deadline: float | None) -> None:
+        self.inst = inst
+        self.deadline = deadline
+        self.spot_calls = 0
+        self._sat: dict[tuple[str, ObsWord], bool] = {}
+
+    def tick(self) -> None:
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise _Timeout
+
+    def satisfies(self, formula: str, run: _Run) -> bool:
+        key = (formula, run.word)
+        got = self._sat.get(key)
+        if got is None:
+            self.spot_calls += 1
+            got = accepts_lasso(formula, run.word.prefix, run.word.loop)
+            self._sat[key] = got
+        return got
+
+
+@dataclass
+class _Witness:
+    gamma: str
+    xi: _Run
+    k: int
+
+
+def _harmonic_k(j_pi: float, j_gamma: float) -> int | None:
+    """``k`` with ``J_ξ(π) = k·J_ξ(γ)``, ``k ≥ 1`` integer, or None."""
+    if math.isinf(j_pi) or math.isinf(j_gamma) or j_pi % j_gamma != 0:
+        return None
+    k = int(j_pi // j_gamma)
+    return k if k >= 1 else None
+
+
+def solve_reference(
+    instance: Instance,
+    *,
+    max_prefix_steps: int = 4,
+    max_loop_steps: int = 8,
+    time_limit: float | None = None,
+    verbose: bool = False,
+) -> Result:
+    """Optimal opaque run among all runs whose canonical lasso fits the bounds (SPEC §4, checked directly)."""
+    for name, value, low in (("max_prefix_steps", max_prefix_steps, 0), ("max_loop_steps", max_loop_steps, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise OptionError(f"{name} must be an integer >= {low}, got {value!r}")
+    if time_limit is not None and (not isinstance(time_limit, (int, float)) or not time_limit > 0):
+        raise OptionError(f"time_limit must be a positive number of seconds or None, got {time_limit!r}")
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + float(time_limit)
+    bounds = {"max_prefix_steps": max_prefix_steps, "max_loop_steps": max_loop_steps}
+    search = _Search(instance, deadline)
+    stats: dict[str, int] = {"runs_enumerated": 0}
+    log: list[str] = []
+
+    def say(msg: str) -> None:
+        log.append(msg)
+        if verbose:
+            print(f"[reference] {msg}")
+
+    inst, pi = instance, instance.optimize
+    mission = inst.mission
+    # decoy candidates grouped by what the intruder sees: (observation, period) -> [(order, gamma, run, k)]
+    decoy_groups: dict[tuple[Hashable, int], list[tuple[tuple, int, str, _Run, int]]] = {}
+    rho_candidates: list[_Run] = []
+    decoy_with_gamma_visits = 0  # runs visiting π and some γ in the loop (ratio ignored)
+    witness_cache: dict[tuple[Hashable, int], _Witness | None] = {}
+    found: list[_Witness] = []  # every witness verified so far (for an incumbent on time-out)
+
+    def result(status: Status, termination: Termination, plan: Plan | None = None, message: str = "") -> Result:
+        stats["spot_calls"] = search.spot_calls
+        stats["rho_candidates"] = len(rho_candidates)
+        stats["decoy_candidates"] = sum(len(g) for g in decoy_groups.values())
+        stats["witness_keys_checked"] = len(witness_cache)
+        elapsed = time.perf_counter() - t0
+        return Result(
+            method=METHOD, status=status, termination=termination, plan=plan,
+            objective=None if plan is None else plan.J_rho, bounds=dict(bounds), wall_time=elapsed,
+            solve_time=elapsed, stats=dict(stats), message=message, log="\n".join(log),
+        )
+
+    def witness(key: tuple[Hashable, int]) -> _Witness | None:
+        """The preferred verified decoy for this (observation, period), checking Spot in preference order."""
+        if key in witness_cache:
+            return witness_cache[key]
+        best = None
+        for _, _, gamma, xi, k in decoy_groups.get(key, []):
+            search.tick()
+            if search.satisfies(inst.decoy_mission(gamma), xi):
+                best = _Witness(gamma, xi, k)
+                found.append(best)
+                break
+        witness_cache[key] = best
+        return best
+
+    try:
+        # 1. enumerate every run once and compute the cheap numbers
+        decoys = list(inst.decoys)  # type: ignore[arg-type]
+        for lasso in enumerate_runs(inst, max_prefix_steps, max_loop_steps):
+            stats["runs_enumerated"] += 1
+            if stats["runs_enumerated"] % 1024 == 0:
+                search.tick()
+            j_pi = surveillance_cost(inst, lasso, pi)
+            if math.isinf(j_pi):  # GF π fails: neither ρ nor ξ
+                continue
+            run = _Run(lasso, j_pi, period(inst, lasso), prefix_cost(inst, lasso), observation(inst, lasso),
+                       _label_word(inst, lasso))
+            rho_candidates.append(run)
+            key = (run.observation, run.period)
+            for gi, gamma in enumerate(decoys):
+                j_gamma = surveillance_cost(inst, lasso, gamma)
+                if math.isinf(j_gamma):
+                    continue
+                decoy_with_gamma_visits += 1
+                k = _harmonic_k(j_pi, j_gamma)
+                if k is not None:
+                    decoy_groups.setdefault(key, []).append((run.order[2:], gi, gamma, run, k))
+        for group in decoy_groups.values():
+            group.sort(key=lambda item: (item[0], item[1]))
+        rho_candidates.sort(key=lambda r: r.order)
+        say(f"{stats['runs_enumerated']} runs within bounds {bounds}; {len(rho_candidates)} visit {pi!r} in the "
+            f"loop; {sum(len(g) for g in decoy_groups.values())} harmonic decoy candidates in {len(decoy_groups)} "
+            "(observation, period) classes")
+
+        # 2. candidates in objective order; the first opaque one is optimal
+        examined = 0
+        for run in rho_candidates:
+            search.tick()
+            key = (run.observation, run.period)
+            if key not in decoy_groups:
+                continue
+            examined += 1
+            if not search.satisfies(mission, run):
+                continue
+            w = witness(key)
+            if w is None:
+                continue
+            stats["rho_examined"] = examined
+            plan = build_plan(inst, run.lasso, w.xi.lasso, w.gamma)
+            say(f"optimal: rho = {plan.rho}, J = {plan.J_rho}, P = {plan.period}; gamma = {w.gamma}, "
+                f"xi = {plan.xi}, k = {plan.k}")
+            return result(Status.OPTIMAL, Termination.COMPLETED, plan)
+        stats["rho_examined"] = examined
+
+        # 3. infeasible within the bounds: say which condition fails first
+        if not any(search.satisfies(mission, r) for r in rho_candidates):
+            why = f"no run satisfies φ ∧ GF π = {mission} within the bounds"
+        elif decoy_with_gamma_visits == 0:
+            why = (f"no run satisfies φ ∧ GF π ∧ GF γ for any γ in {decoys}: no run satisfying GF π visits a decoy "
+                   "proposition in its loop within the bounds")
+        elif not any(
+            search.satisfies(inst.decoy_mission(g), r)
+            for r in rho_candidates for g in decoys if not math.isinf(surveillance_cost(inst, r.lasso, g))
+        ):
+            why = f"no run satisfies φ ∧ GF π ∧ GF γ for any γ in {decoys} within the bounds"
+        elif not decoy_groups or all(witness(key) is None for key in decoy_groups):
+            why = ("decoy runs satisfy φ ∧ GF π ∧ GF γ, but none has J_ξ(π) = k·J_ξ(γ) for an integer k ≥ 1 "
+                   "within the bounds")
+        else:  # unreachable: a verified decoy ξ is itself an opaque ρ (with witness ξ)
+            why = "decoys exist but none matches the observation and period of any ρ"
+        say("infeasible: " + why)
+        return result(Status.INFEASIBLE, Termination.COMPLETED, None, why + " (bounds: " +
+                      ", ".join(f"{k}={v}" for k, v in bounds.items()) + ")")
+    except _Timeout:
+        if found:
+            # a verified decoy ξ is opaque on its own (ρ = ξ, witness ξ): the best one is an incumbent
+            w = min(found, key=lambda x: x.xi.order)
+            plan = build_plan(inst, w.xi.lasso, w.xi.lasso, w.gamma)
+            return result(Status.FEASIBLE, Termination.TIME_LIMIT, plan,
+                          f"time limit {time_limit} s reached; the plan is feasible, optimality not proven")
+        return result(Status.UNKNOWN, Termination.TIME_LIMIT, None,
+                      f"time limit {time_limit} s reached after {stats['runs_enumerated']} runs; nothing proven")

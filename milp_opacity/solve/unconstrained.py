@@ -1,0 +1,268 @@
+"""Exact surveillance-optimal run for ``φ ∧ GF π`` without opacity (Smith, Tumova, Belta, Rus, IJRR 2011 style).
+
+Works on the product ``P = T × B(φ ∧ GF π)``.  A product node is a *π-node* if
+its TS label contains ``π``.  Every accepting closed walk of ``P`` visits a
+π-node (it projects to a word satisfying ``GF π``), so it splits into
+π-to-π segments whose intermediate nodes are not π-nodes; its cost ``J`` is
+the longest segment.  Hence, with
+
+* ``d(u, v)``: shortest u→v path (≥ 1 edge) through non-π nodes, and
+* ``a(u, v)``: the same, but passing an accepting node (endpoints included),
+
+``J* = min λ`` such that the graph ``H_λ`` on π-nodes with the arcs
+``d(u, v) ≤ λ`` has a cycle through an arc with ``a(u, v) ≤ λ``: replacing
+each segment of an optimal walk by a shortest one of the same kind never
+lengthens a gap, and every such cycle of ``H_λ`` expands into an accepting
+closed walk with gaps ``≤ λ``.  Every product node is reachable (the product
+is built reachable), so a prefix always exists.  Polynomial, no bound: the
+claim is global.
+
+Ties at ``J*``: for every accepting arc the lightest cycle through it is
+built; for its TS loop the cheapest accepted prefix (over every rotation) is
+found exactly; among these runs the smallest TS period, then the smallest
+prefix cost wins.  This is a
+sensible tie-break, not a proven minimum of the period over all runs with
+``J = J*`` (only ``J*`` itself is claimed optimal).
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+from dataclasses import dataclass
+
+import networkx as nx
+
+from milp_opacity.product.product import Product, build_product
+from milp_opacity.runs.lasso import Lasso, canonical, primitive_root_length
+from milp_opacity.runs.semantics import period
+from milp_opacity.solve.plan_builder import build_plan
+from milp_opacity.solve.result import Plan, Result, Status, Termination
+from milp_opacity.ts.instance import Instance
+
+METHOD = "unconstrained"
+
+
+@dataclass
+class _Segments:
+    """Shortest π-to-π segments from one π-node ``u``: lengths and the paths that realize them."""
+
+    d: dict[int, int]  # v -> d(u, v)
+    a: dict[int, int]  # v -> a(u, v)
+    parent: dict[tuple[int, bool], tuple[int, bool] | None]
+    dist: dict[tuple[int, bool], int]
+
+    def path(self, v: int, accepting: bool) -> list[int]:
+        """Nodes of the realizing path ``u … v`` without ``u`` (so segments concatenate)."""
+        want = self.a[v] if accepting else self.d[v]
+        state = next(s for s in ((v, True), (v, False)) if (not accepting or s[1]) and self.dist.get(s) == want)
+        out: list[int] = []
+        cur: tuple[int, bool] | None = state
+        while cur is not None:
+            out.append(cur[0])
+            cur = self.parent[cur]
+        out.reverse()
+        return out
+
+
+def _segments(prod: Product, u: int, is_pi: list[bool]) -> _Segments:
+    """Dijkstra from ``u`` on (node, passed-accepting) states; π-nodes other than the start are not expanded."""
+    acc = prod.accepting
+    start_flag = u in acc
+    dist: dict[tuple[int, bool], int] = {}
+    parent: dict[tuple[int, bool], tuple[int, bool] | None] = {}
+    heap: list[tuple[int, int, bool, int, bool]] = []  # (dist, node, flag, parent node, parent flag); -1 = from u
+    for v in prod.succ[u]:
+        heapq.heappush(heap, (prod.weight(u, v), v, start_flag or v in acc, -1, start_flag))
+    d: dict[int, int] = {}
+    a: dict[int, int] = {}
+    while heap:
+        dv, v, flag, pu, pf = heapq.heappop(heap)
+        if (v, flag) in dist:
+            continue
+        dist[(v, flag)] = dv
+        parent[(v, flag)] = None if pu == -1 else (pu, pf)
+        if is_pi[v]:
+            d.setdefault(v, dv)
+            if flag:
+                a.setdefault(v, dv)
+            continue
+        for x in prod.succ[v]:
+            fx = flag or x in acc
+            if (x, fx) not in dist:
+                heapq.heappush(heap, (dv + prod.weight(v, x), x, fx, v, flag))
+    return _Segments(d, a, parent, dist)
+
+
+def _shortest_in_h(segs: dict[int, _Segments], lam: int, src: int) -> tuple[dict[int, int], dict[int, int]]:
+    """Dijkstra in ``H_λ`` (arcs with d ≤ λ, weight d) from ``src``; returns distances and parents."""
+    dist: dict[int, int] = {}
+    par: dict[int, int] = {}
+    heap = [(0, src, -1)]
+    while heap:
+        dv, v, p = heapq.heappop(heap)
+        if v in dist:
+            continue
+        dist[v] = dv
+        par[v] = p
+        for x, w in segs[v].d.items():
+            if w <= lam and x not in dist:
+                heapq.heappush(heap, (dv + w, x, v))
+    return dist, par
+
+
+def _reaches(segs: dict[int, _Segments], lam: int) -> dict[int, set[int]]:
+    """Reachability sets in ``H_λ`` (small graphs: a search per node is plenty)."""
+    out: dict[int, set[int]] = {}
+    for s in segs:
+        seen = {s}
+        stack = [s]
+        while stack:
+            v = stack.pop()
+            for x, w in segs[v].d.items():
+                if w <= lam and x not in seen:
+                    seen.add(x)
+                    stack.append(x)
+        out[s] = seen
+    return out
+
+
+def _feasible(segs: dict[int, _Segments], lam: int) -> bool:
+    reach = _reaches(segs, lam)
+    return any(w <= lam and u in reach[v] for u, s in segs.items() for v, w in s.a.items())
+
+
+def _prefix_distances(prod: Product) -> tuple[dict[int, int], dict[int, int]]:
+    """Multi-source Dijkstra from the initial product nodes (prefix cost to reach each node)."""
+    dist: dict[int, int] = {}
+    par: dict[int, int] = {}
+    heap = [(0, v, -1) for v in prod.initial]
+    heapq.heapify(heap)
+    while heap:
+        dv, v, p = heapq.heappop(heap)
+        if v in dist:
+            continue
+        dist[v] = dv
+        par[v] = p
+        for x in prod.succ[v]:
+            if x not in dist:
+                heapq.heappush(heap, (dv + prod.weight(v, x), x, v))
+    return dist, par
+
+
+def _cheapest_run_with_loop(prod: Product, pre_dist: dict[int, int], pre_par: dict[int, int],
+                            z: list[str]) -> tuple[int, Lasso] | None:
+    """The run ``p · (rotation of z)^ω`` satisfying the product's formula with the least prefix cost.
+
+    ``(b, j)`` is *good* if ``B`` in state ``b`` (having read ``L(z_j)``) accepts ``(z_{j+1} … z_j)^ω``: it
+    reaches an accepting cycle of the finite graph B × phases.  A run with loop ``z`` entered at phase ``j``
+    is accepted iff its product path reaches a node ``(z_j, b)`` with ``(b, j)`` good, so the cheapest such
+    product path gives the least prefix cost over all representations, the canonical one included.
+    """
+    aut, m = prod.automaton, len(z)
+    g = nx.DiGraph()
+    for b in range(aut.num_states):
+        for j in range(m):
+            g.add_node((b, j))
+            nxt = (j + 1) % m
+            for b2 in aut.successors(b, prod.instance.label(z[nxt])):
+                g.add_edge((b, j), (b2, nxt))
+    good: set[tuple[int, int]] = set()
+    for comp in nx.strongly_connected_components(g):
+        node = next(iter(comp))
+        if (len(comp) > 1 or g.has_edge(node, node)) and any(b in aut.accepting for b, _ in comp):
+            good |= comp
+    for node in list(good):
+        good |= nx.ancestors(g, node)
+    targets = [(pre_dist[prod.index[(z[j], b)]], j, prod.index[(z[j], b)]) for b, j in good
+               if (z[j], b) in prod.index and prod.index[(z[j], b)] in pre_dist]
+    if not targets:
+        return None
+    cost, j, node = min(targets)
+    lasso = canonical(Lasso([prod.ts_state(x) for x in _walk_to(pre_par, node)], z[j:] + z[:j]))
+    return cost, lasso
+
+
+def _walk_to(par: dict[int, int], v: int) -> list[int]:
+    """The product nodes of the shortest prefix before ``v`` (``v`` excluded)."""
+    out: list[int] = []
+    x = par[v]
+    while x != -1:
+        out.append(x)
+        x = par[x]
+    out.reverse()
+    return out
+
+
+def solve_unconstrained(instance: Instance, *, verbose: bool = False) -> Result:
+    """The global optimum ``J*`` of ``φ ∧ GF π`` (no opacity) and a run that attains it."""
+    t0 = time.perf_counter()
+    prod = build_product(instance, instance.mission)
+    t_build = time.perf_counter() - t0
+    pi = instance.optimize
+    is_pi = [pi in prod.label(v) for v in range(prod.num_states)]
+    pi_nodes = [v for v in range(prod.num_states) if is_pi[v]]
+    segs = {u: _segments(prod, u, is_pi) for u in pi_nodes}
+    stats = {"product_states": prod.num_states, "product_edges": prod.num_edges, "pi_nodes": len(pi_nodes),
+             "h_arcs": sum(len(s.d) for s in segs.values())}
+
+    def done(status: Status, plan: Plan | None = None, message: str = "", j: float | None = None) -> Result:
+        elapsed = time.perf_counter() - t0
+        return Result(method=METHOD, status=status, termination=Termination.COMPLETED, plan=plan, objective=j,
+                      bound=j, J_star=j, bounds={}, wall_time=elapsed, build_time=t_build,
+                      solve_time=elapsed - t_build, stats=stats, message=message)
+
+    candidates = sorted({w for s in segs.values() for w in s.d.values()} | {w for s in segs.values() for w in s.a.values()})
+    if not candidates or not _feasible(segs, candidates[-1]):
+        return done(Status.INFEASIBLE, message=f"no run satisfies {instance.mission}: the product with "
+                    f"B(φ ∧ GF π) has no accepting cycle through a {pi!r}-state reachable from the initial state")
+    lo, hi = 0, len(candidates) - 1  # binary search for the smallest feasible threshold
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _feasible(segs, candidates[mid]):
+            hi = mid
+        else:
+            lo = mid + 1
+    lam = candidates[lo]
+
+    # per accepting arc: the lightest cycle through it; its TS loop z (primitive); the cheapest run with loop z.
+    # Among those runs pick the smallest TS period, then the smallest run prefix cost.
+    pre_dist, pre_par = _prefix_distances(prod)
+    best: tuple[tuple[int, int, int, tuple[str, ...], tuple[str, ...]], Lasso] | None = None
+    seen_loops: set[tuple[str, ...]] = set()
+    for u in pi_nodes:
+        for v, w in sorted(segs[u].a.items()):
+            if w > lam:
+                continue
+            hd, hpar = _shortest_in_h(segs, lam, v)
+            if u not in hd:
+                continue
+            hpath = [u]
+            while hpath[-1] != v:
+                hpath.append(hpar[hpath[-1]])
+            hpath.reverse()  # v … u in H
+            cycle = segs[u].path(v, accepting=True)  # u→v without u: n1 … v
+            for x, y in zip(hpath, hpath[1:]):
+                cycle += segs[x].path(y, accepting=False)
+            # cycle = n1 … v … u, closed by the edge u → n1; its TS projection is z^m
+            ts = [prod.ts_state(x) for x in cycle]
+            z = ts[: primitive_root_length(ts)]
+            z = min(z[i:] + z[:i] for i in range(len(z)))  # one representative per rotation class
+            if tuple(z) in seen_loops:
+                continue
+            seen_loops.add(tuple(z))
+            found = _cheapest_run_with_loop(prod, pre_dist, pre_par, z)
+            assert found is not None, "the product cycle itself gives a run with this loop"
+            cost, lasso = found
+            key = (period(instance, lasso), cost, w + hd[u], lasso.prefix, lasso.loop)
+            if best is None or key < best[0]:
+                best = (key, lasso)
+    assert best is not None
+    rho = best[1]
+    plan = build_plan(instance, rho)
+    if plan.J_rho != lam:  # pragma: no cover - would be a bug in the construction above
+        raise AssertionError(f"unconstrained: built run has J = {plan.J_rho}, expected {lam}")
+    stats["product_cycle_weight"] = best[0][2]
+    if verbose:
+        print(f"[unconstrained] J* = {lam}; rho = {plan.rho}; product {prod.sizes()}")
+    return done(Status.OPTIMAL, plan, j=lam)
