@@ -123,8 +123,13 @@ def test_methods() -> None:
     assert set(rows) == set(registry.METHODS)
     assert rows[registry.DEFAULT_METHOD]["default"] is True
     assert rows["reference"]["available"] and "max_loop_steps" in rows["reference"]["options"]
-    human = cli("methods")
-    assert "reference" in human.stdout and "options:" in human.stdout
+
+
+def test_methods_human(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["methods"]) == 0
+    out = capsys.readouterr().out
+    assert f"{registry.DEFAULT_METHOD} (default)" in out
+    assert "reference" in out and "options: max_prefix_steps" in out
 
 
 def test_console_script_installed() -> None:
@@ -143,18 +148,25 @@ def test_console_script_installed() -> None:
         (["check", CASE, "no_such_plan.json"], "does not exist"),
     ],
 )
-def test_usage_errors_one_line(args: list[str], fragment: str) -> None:
-    proc = cli(*args)
+def test_usage_errors_one_line(args: list[str], fragment: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(args) == 2
+    assert fragment in one_error_line(capsys.readouterr().err)
+
+
+def test_usage_error_subprocess() -> None:
+    proc = cli("solve", CASE, "--method", "simplex")
     assert proc.returncode == 2
-    assert fragment in one_error_line(proc.stderr)
+    assert "unknown method 'simplex'" in one_error_line(proc.stderr)
 
 
 @pytest.mark.parametrize("args", [[], ["frobnicate"], ["solve"], ["solve", CASE, "--time-limit", "-1"],
                                   ["solve", CASE, "--time-limit", "soon"]])
-def test_argparse_usage_errors(args: list[str]) -> None:
-    proc = cli(*args)
-    assert proc.returncode == 2
-    assert "usage:" in proc.stderr and "Traceback" not in proc.stderr
+def test_argparse_usage_errors(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(args)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage:" in err and "Traceback" not in err
 
 
 # ---------------------------------------------------------------------------

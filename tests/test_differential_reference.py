@@ -19,7 +19,7 @@ import milp_opacity as mo
 from milp_opacity.runs.lasso import Lasso, canonical
 from milp_opacity.runs.semantics import observation, period, run_prefix_cost, satisfies, surveillance_cost
 from milp_opacity.solve.reference import enumerate_runs
-from milp_opacity.ts.generators import random_instance
+from milp_opacity.ts.generators import grid_instance, random_instance
 
 
 def naive_runs(inst: mo.Instance, max_prefix: int, max_loop: int) -> set[Lasso]:
@@ -117,8 +117,10 @@ def check_instance(inst: mo.Instance, max_prefix: int, max_loop: int, tally: dic
         if fits(unc.plan.rho, max_prefix, max_loop):
             assert unc.objective == naive.brute_j, tag
             tally["J*_equal_brute"] += 1
-        elif unc.objective < naive.brute_j:
-            tally["J*_below_brute(bounds too tight)"] += 1
+        else:
+            tally["J*_run_outside_bounds"] += 1
+            if unc.objective < naive.brute_j:
+                tally["J*_below_brute"] += 1
     if naive.best_key is not None:
         assert unc.objective <= naive.best_key[0], tag  # J* is a lower bound for the opaque optimum
         if unc.objective == naive.best_key[0]:
@@ -126,12 +128,17 @@ def check_instance(inst: mo.Instance, max_prefix: int, max_loop: int, tally: dic
 
 
 def instances(count: int, start: int = 0) -> list[mo.Instance]:
-    return [random_instance(seed, 4 + seed % 3, observation="random") for seed in range(start, start + count)]
+    """4–6 states, 3–4 propositions, 0–4 extra edges, both observation models, all varied by seed."""
+    return [
+        random_instance(seed, 4 + seed % 3, n_aps=3 + (seed // 3) % 2, extra_edges=(seed // 2) % 5,
+                        observation="random")
+        for seed in range(start, start + count)
+    ]
 
 
 def _run(insts: list[mo.Instance], max_prefix: int, max_loop: int) -> dict[str, int]:
     tally: dict[str, int] = {k: 0 for k in ("opaque", "infeasible", "mission_unsat", "J*_equal_brute",
-                                             "J*_below_brute(bounds too tight)", "price_of_opacity_1")}
+                                             "J*_run_outside_bounds", "J*_below_brute", "price_of_opacity_1")}
     for inst in insts:
         check_instance(inst, max_prefix, max_loop, tally)
     print(tally)
@@ -146,8 +153,9 @@ def test_differential_fast() -> None:
 
 @pytest.mark.slow
 def test_differential_slow() -> None:
-    """220 further instances with larger bounds."""
-    tally = _run(instances(220, start=1000), 4, 8)
+    """220 further random instances and 20 small grids, with larger bounds."""
+    grids = [grid_instance(2, 2 + seed % 2, seed, observation="random") for seed in range(20)]
+    tally = _run(instances(220, start=1000) + grids, 4, 8)
     assert tally["opaque"] >= 50 and tally["J*_equal_brute"] >= 50
 
 

@@ -103,8 +103,26 @@ def test_unsatisfiable_mission_is_infeasible(case_study: mo.Instance) -> None:
 def test_time_limit_reports_unknown(case_study: mo.Instance) -> None:
     r = solve_reference(case_study, time_limit=1e-9)
     assert r.termination is mo.Termination.TIME_LIMIT
-    assert r.status in (mo.Status.UNKNOWN, mo.Status.FEASIBLE)
-    assert r.status is mo.Status.FEASIBLE or r.plan is None
+    assert r.status is mo.Status.UNKNOWN and r.plan is None and "time limit" in r.message
+
+
+def test_time_limit_bound_is_valid(case_study: mo.Instance, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With a clock that ticks once per call, stop at every point of the search: a bound never exceeds 4."""
+    from milp_opacity.solve import reference
+
+    seen = set()
+    for limit in range(1, 40):
+        clock = iter(range(10**6))
+        monkeypatch.setattr(reference.time, "perf_counter", lambda c=clock: float(next(c)))
+        r = solve_reference(case_study, time_limit=limit)
+        if r.termination is mo.Termination.TIME_LIMIT:
+            assert r.status is mo.Status.UNKNOWN and r.plan is None
+            assert r.bound is None or r.bound <= 4
+            seen.add("timeout" if r.bound is None else "bound")
+        else:
+            assert r.status is mo.Status.OPTIMAL and r.plan.J_rho == 4 and r.bound == 4
+            seen.add("optimal")
+    assert seen == {"bound", "optimal"}
 
 
 @pytest.mark.parametrize("opts", [{"max_loop_steps": 0}, {"max_prefix_steps": -1}, {"max_loop_steps": 2.5},
@@ -149,3 +167,29 @@ def test_enumeration_is_canonical_and_complete(case_study: mo.Instance) -> None:
 def test_verbose_prints(case_study: mo.Instance, capsys: pytest.CaptureFixture[str]) -> None:
     solve_reference(case_study, verbose=True)
     assert "[reference]" in capsys.readouterr().out
+
+
+def detour_instance(observation: str = "set") -> mo.Instance:
+    """The only decoy lives behind the observable state x, so rho must take the longer prefix through x.
+
+    rho' = s0 (hub P)^ω (prefix cost 1) shows nothing; every decoy shows x.  rho = s0 x (hub P)^ω
+    (prefix cost 2) shows x, like xi = s0 x (d0 d1)^ω: J = P = 2 for both, k = 1.  rho = xi itself
+    would have prefix cost 4.
+    """
+    return mo.Instance(
+        states={"s0": [], "x": ["x"], "hub": [], "P": ["p"], "d0": ["p", "g"], "d1": []}, initial="s0",
+        edges=[("s0", "x", 1), ("s0", "hub", 1), ("x", "hub", 1), ("x", "d0", 3), ("hub", "P", 1),
+               ("P", "hub", 1), ("d0", "d1", 1), ("d1", "d0", 1)],
+        formula="true", optimize="p", observable=["x"], decoys=["g"], observation=observation,
+    )
+
+
+@pytest.mark.parametrize("model", ["set", "sequence"])
+def test_prefix_observation_forces_a_detour(model: str) -> None:
+    r = mo.solve(detour_instance(model), method="reference")
+    assert r.status is mo.Status.OPTIMAL and r.certificate.ok, r.message
+    p = r.plan
+    assert (p.J_rho, p.period, p.prefix_cost) == (2, 2, 2)
+    assert p.rho.prefix[:2] == ("s0", "x") and "d0" not in p.rho.loop
+    assert p.xi is not None and "d0" in p.xi.loop and p.k == 1
+    assert r.J_star == 2  # unconstrained: s0 (hub P)^ω, no detour needed

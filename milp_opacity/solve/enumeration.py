@@ -112,6 +112,16 @@ class _SetTracker:
         return t.union(*loop_obs) == self.target
 
 
+class _NoTracker:
+    """No observation constraint: plain cheapest prefixes."""
+
+    def start(self, obs: frozenset[str]) -> int:
+        return 0
+
+    def step(self, t: int, obs: frozenset[str]) -> int:
+        return 0
+
+
 class _WordTracker:
     """Sequence model: how many letters of the target word ``u·v^ω`` (positions wrap in ``v``) were read."""
 
@@ -194,6 +204,31 @@ def _path_to(parent: dict[tuple[int, Any], tuple[int, Any] | None], key: tuple[i
     return out[::-1]
 
 
+def _max_gaps(inst: Instance, loop: list[str], aps: tuple[str, ...]) -> list[float]:
+    """``J`` of the loop for each AP in one pass (the filter runs on every threaded cycle, so it must be cheap)."""
+    n = len(loop)
+    t = 0
+    first: list[int | None] = [None] * len(aps)
+    last = [0] * len(aps)
+    best = [0] * len(aps)
+    for i in range(n):
+        lab = inst.label(loop[i])
+        for a, ap in enumerate(aps):
+            if ap in lab:
+                f = first[a]
+                if f is None:
+                    first[a] = t
+                else:
+                    best[a] = max(best[a], t - last[a])
+                last[a] = t
+        t += inst.weight(loop[i], loop[(i + 1) % n])
+    out: list[float] = []
+    for a in range(len(aps)):
+        f = first[a]
+        out.append(math.inf if f is None else max(best[a], t - last[a] + f))
+    return out
+
+
 def _min_rotation(seq: tuple[int, ...]) -> tuple[int, ...]:
     return min(seq[i:] + seq[:i] for i in range(len(seq)))
 
@@ -202,7 +237,7 @@ def _min_rotation(seq: tuple[int, ...]) -> tuple[int, ...]:
 # the decoy side: synthesizer cycles -> product cycles -> ratio filter -> decoy runs xi
 # ---------------------------------------------------------------------------------------------
 def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Search, max_len: int | None,
-                      index: dict[tuple[int, Target], list[_Decoy]]) -> None:
+                      laps: int, index: dict[tuple[int, Target], list[_Decoy]]) -> None:
     synth = build_synthesizer(inst, gamma)
     prod = synth.product
     pi = inst.optimize
@@ -220,12 +255,12 @@ def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Sear
         for (v, s) in sorted(dist, key=lambda k: (dist[k], k[0], sorted(k[1]))):
             reach.setdefault(v, []).append((s, (v, s)))
     else:
-        dist, parent = _prefix_search(inst, prod, _SetTracker(None))  # shortest plain prefix (tracker ignored)
-        plain: dict[int, tuple[int, Any]] = {}
-        for key in sorted(dist, key=lambda k: (dist[k], k[0], sorted(k[1]))):
-            plain.setdefault(key[0], key)
+        # sequence model: ξ takes the cheapest prefix to each entry state of its loop (a baseline shortcut)
+        dist, parent = _prefix_search(inst, prod, _NoTracker())
+        plain: dict[int, tuple[int, Any]] = {v: (v, t) for v, t in dist}
 
     def handle(pc: tuple[int, ...]) -> None:
+        pc = pc[: primitive_root_length(pc)]  # an unrolled lap may go round a product cycle twice
         key = _min_rotation(pc)
         if key in seen:
             return
@@ -234,7 +269,7 @@ def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Sear
             return
         st["accepting_decoy_loops"] += 1
         loop = [prod.ts_state(v) for v in pc]
-        jp, jg = surveillance_cost(inst, loop, pi), surveillance_cost(inst, loop, gamma)
+        jp, jg = _max_gaps(inst, loop, (pi, gamma))
         if math.isinf(jp) or math.isinf(jg) or jp % jg != 0:
             return
         st["ratio_filter_passed"] += 1
@@ -268,7 +303,7 @@ def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Sear
     for cyc in synth.cycles(length_bound=max_len):
         budget.tick()
         st["synthesizer_cycles"] += 1
-        for pc in synth.threaded_cycles(cyc, length_bound=max_len, include_silent=True):
+        for pc in synth.threaded_cycles(cyc, length_bound=max_len, laps=laps, include_silent=True):
             budget.tick()
             if not any(obs[v] for v in pc):
                 continue  # stays in one Z-state: counted with the silent cycles below
@@ -482,7 +517,8 @@ def _offer(inst: Instance, search: _Search, rho: Lasso, decoys: list[_Decoy]) ->
 
 
 # ---------------------------------------------------------------------------------------------
-def _check_options(max_cycles: int | None, time_limit: float | None, max_cycle_length: int | None) -> None:
+def _check_options(max_cycles: int | None, time_limit: float | None, max_cycle_length: int | None,
+                   synthesizer_laps: int) -> None:
     if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1):
         raise OptionError(f"max_cycles must be a positive integer or None (no budget), got {max_cycles!r}")
     if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
@@ -491,18 +527,24 @@ def _check_options(max_cycles: int | None, time_limit: float | None, max_cycle_l
     if max_cycle_length is not None and (isinstance(max_cycle_length, bool) or not isinstance(max_cycle_length, int)
                                          or max_cycle_length < 1):
         raise OptionError(f"max_cycle_length must be a positive integer or None, got {max_cycle_length!r}")
+    if isinstance(synthesizer_laps, bool) or not isinstance(synthesizer_laps, int) or synthesizer_laps < 1:
+        raise OptionError(f"synthesizer_laps must be a positive integer (1 = the paper), got {synthesizer_laps!r}")
 
 
 def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, time_limit: float | None = 60.0,
-                      max_cycle_length: int | None = None, verbose: bool = False) -> Result:
+                      max_cycle_length: int | None = None, synthesizer_laps: int = 1,
+                      verbose: bool = False) -> Result:
     """Algorithm 1 of the paper (see docs/algorithm1.md for every interpretation).
 
     ``max_cycles`` bounds the cycles enumerated on each side (synthesizer
     cycles and the product cycles threaded through them for the decoys; closed
     walks for ``ρ``); ``max_cycle_length`` bounds the length (in states) of
     every enumerated cycle; ``time_limit`` is wall-clock seconds.
+    ``synthesizer_laps`` threads the product through each synthesizer cycle
+    unrolled that many times (1, the paper: only product cycles that are simple
+    along one lap of the pattern are found; more laps find more decoys).
     """
-    _check_options(max_cycles, time_limit, max_cycle_length)
+    _check_options(max_cycles, time_limit, max_cycle_length, synthesizer_laps)
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + float(time_limit)
     inst = instance
@@ -524,7 +566,7 @@ def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, ti
         search.log(f"built products and synthesizers in {build_time:.3f} s")
         try:
             for gamma in inst.decoys:  # type: ignore[union-attr]
-                _decoys_for_gamma(inst, gamma, xi_budget, search, max_cycle_length, index)
+                _decoys_for_gamma(inst, gamma, xi_budget, search, max_cycle_length, synthesizer_laps, index)
                 search.log(f"gamma={gamma}: {search.stats['per_gamma'][gamma]}")
         except _Stop as s:
             if s.termination == Termination.TIME_LIMIT:
@@ -542,22 +584,26 @@ def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, ti
     bounds: dict[str, int] = {"cycles_enumerated": total}
     if max_cycle_length is not None:
         bounds["max_cycle_length"] = max_cycle_length
-    scope = ("among the decoys threaded through simple synthesizer cycles and the rho walks of the decoy periods "
-             "that Algorithm 1 enumerates (a baseline: not a global optimality claim; it can miss solutions)")
+    bounds["synthesizer_laps"] = synthesizer_laps
+    scope = ("what Algorithm 1 explores: decoys threaded through simple synthesizer cycles"
+             + (f" unrolled {synthesizer_laps} times" if synthesizer_laps > 1 else "")
+             + ", rho as closed walks with a decoy's period; a baseline that can miss solutions, "
+             "not a global optimality claim")
     plan = search.best
     wall = time.perf_counter() - t0
     if stop is not None:
         why = {Termination.BUDGET_LIMIT: f"cycle budget max_cycles={max_cycles} exhausted on the {stop_side} side",
                Termination.TIME_LIMIT: f"time limit {time_limit} s reached"}[stop]
         status = Status.FEASIBLE if plan is not None else Status.UNKNOWN
-        message = (f"stopped: {why}; " + ("best certified plan found so far" if plan else "no plan found")
-                   + " " + scope)
+        message = (f"stopped early ({why}): "
+                   + ("best certified plan found so far, optimality not proven" if plan else "no plan found")
+                   + f"; search space: {scope}")
     elif plan is not None:
         status = Status.OPTIMAL
-        message = "optimal " + scope
+        message = f"optimal among {scope}"
     else:
         status = Status.INFEASIBLE
-        message = "no opaque plan " + scope + ": " + _infeasibility_reason(stats, index)
+        message = f"no opaque plan among {scope}: " + _infeasibility_reason(stats, index)
     search.log(message)
     return Result(
         method="enumeration", status=status, termination=stop or Termination.COMPLETED, plan=plan,

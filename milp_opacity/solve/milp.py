@@ -266,7 +266,11 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
             if lasso is None:
                 if exhausted:
                     st.undecided += 1
-                cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in counts.items()}, mult))
+                    cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in counts.items()}, mult))
+                else:
+                    for cc, mm in _failed_family(inst, prod, g, counts, mult, period, run,
+                                                 mmap.bounds.max_multiplicity, decode_budget, st):
+                        cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in cc.items()}, mm))
             decoded[run] = None if lasso is None else (lasso, gamma)
         if cut_now:
             for c in cut_now:
@@ -291,19 +295,16 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         return ("time_limit" if "time_limit" in out.status else "feasible"), plan
 
 
-def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
-                pcounts: dict[int, int], start: int, entry: int, run: str, model: pyo.ConcreteModel,
-                budget: int) -> tuple[Lasso | None, str | None, bool, int]:
-    """Loop circuit (searched) + prefix trail → a TS lasso, or None if no ordering works."""
-    starts = [i for i in range(g.num_nodes) if g.node_product(i) == entry
-              and any(counts.get(e, 0) for e in g.out_edges[i])]
-    if not starts:
+def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
+                 run: str, gamma_first: str | None, budget: int) -> tuple[list[int] | None, str | None, bool, int]:
+    """A circuit of the loop support realising (period, multiplicity) — and for xi an integral ratio for some γ."""
+    if not counts:
         return None, None, False, 0
+    start = g.edges[next(iter(counts))][0]
     gamma_holder: list[str | None] = [None]
     accept = None
     if run == "xi":
-        chosen = next(gm for gm in inst.decoys if pyo.value(model.decoy_choice[gm]) > 0.5)  # type: ignore[union-attr]
-        order = [chosen] + [gm for gm in inst.decoys if gm != chosen]  # type: ignore[union-attr]
+        order = ([gamma_first] if gamma_first else []) + [gm for gm in inst.decoys if gm != gamma_first]  # type: ignore[union-attr]
 
         def accept(nodes: list[int]) -> bool:
             loop = [prod.ts_state(g.node_product(i)) for i in nodes]
@@ -315,12 +316,53 @@ def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, i
                     return True
             return False
 
-    res = find_circuit(g.edges, counts, starts[0], lambda i: prod.ts_state(g.node_product(i)),
+    res = find_circuit(g.edges, counts, start, lambda i: prod.ts_state(g.node_product(i)),
                        lambda e: g.edge_weight[e], period, mult, accept, budget)
-    if res.circuit is None:
-        return None, None, res.exhausted, res.steps
-    pedges = prod.edges()
-    trail = euler_trail(pedges, pcounts, start, entry)
+    return res.circuit, gamma_holder[0], res.exhausted, res.steps
+
+
+def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
+                pcounts: dict[int, int], start: int, entry: int, run: str, model: pyo.ConcreteModel,
+                budget: int) -> tuple[Lasso | None, str | None, bool, int]:
+    """Loop circuit (searched) + prefix trail → a TS lasso, or None if no ordering works."""
+    chosen = None
+    if run == "xi":
+        chosen = next(gm for gm in inst.decoys if pyo.value(model.decoy_choice[gm]) > 0.5)  # type: ignore[union-attr]
+    circuit, gamma, exhausted, steps = _search_loop(inst, prod, g, counts, mult, period, run, chosen, budget)
+    if circuit is None:
+        return None, None, exhausted, steps
+    # rotate the circuit to start where the prefix enters (rotation keeps period, primitivity, gaps)
+    at = next((k for k, i in enumerate(circuit) if g.node_product(i) == entry), None)
+    if at is None:
+        return None, None, False, steps
+    circuit = circuit[at:] + circuit[:at]
+    trail = euler_trail(prod.edges(), pcounts, start, entry)
     prefix = [prod.ts_state(v) for v in trail[:-1]]
-    loop = [prod.ts_state(g.node_product(i)) for i in res.circuit]
-    return Lasso(prefix, loop), gamma_holder[0], False, res.steps
+    loop = [prod.ts_state(g.node_product(i)) for i in circuit]
+    return Lasso(prefix, loop), gamma, False, steps
+
+
+def _failed_family(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
+                   run: str, max_mult: int, budget: int, st: "_State") -> list[tuple[dict[int, int], int]]:
+    """(counts, mult) plus the scaled copies ``(i·x0, i·m0)`` that the circuit search also rejects.
+
+    If ``(x, m)`` can be realised, so can ``(i·x, i·m)`` (go round i times); the converse
+    need not hold, so each scaled copy is checked before it is cut — nothing unverified is removed.
+    """
+    d = mult
+    for c in counts.values():
+        d = math.gcd(d, c)
+    base = {e: c // d for e, c in counts.items()}
+    m0 = mult // d
+    out = [(counts, mult)]
+    for i in range(1, max_mult // m0 + 1):
+        if i * m0 == mult:
+            continue
+        cand = {e: i * c for e, c in base.items()}
+        if any(i * c * g.edge_weight[e] > max_mult * period for e, c in base.items()):
+            continue
+        circuit, _, exhausted, steps = _search_loop(inst, prod, g, cand, i * m0, period, run, None, budget)
+        st.decode_steps += steps
+        if circuit is None and not exhausted:
+            out.append((cand, i * m0))
+    return out

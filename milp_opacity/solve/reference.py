@@ -12,7 +12,8 @@ satisfaction with Spot.  The only shortcuts are provably safe ones:
 * Spot is asked about *label words* in canonical form (primitive loop, shortest
   prefix), so runs with the same trace share one (cached) call;
 * candidate runs ``ρ`` are examined in objective order and the first opaque one
-  is returned: everything after it is no better.
+  is returned: everything after it is no better.  (So a time-out never has an
+  incumbent, only the lower bound ``J`` of the candidate being examined.)
 
 Bounds: a run is within ``(max_prefix_steps, max_loop_steps)`` iff its
 canonical lasso (shortest prefix, primitive loop) has at most that many prefix
@@ -189,7 +190,7 @@ def solve_reference(
     rho_candidates: list[_Run] = []
     decoy_with_gamma_visits = 0  # runs visiting π and some γ in the loop (ratio ignored)
     witness_cache: dict[tuple[Hashable, int], _Witness | None] = {}
-    found: list[_Witness] = []  # every witness verified so far (for an incumbent on time-out)
+    lower: list[float] = []  # J of the candidate under examination: a proven lower bound on J_rho
 
     def result(status: Status, termination: Termination, plan: Plan | None = None, message: str = "") -> Result:
         stats["spot_calls"] = search.spot_calls
@@ -199,7 +200,8 @@ def solve_reference(
         elapsed = time.perf_counter() - t0
         return Result(
             method=METHOD, status=status, termination=termination, plan=plan,
-            objective=None if plan is None else plan.J_rho, bounds=dict(bounds), wall_time=elapsed,
+            objective=None if plan is None else plan.J_rho, bound=plan.J_rho if plan else (lower[-1] if lower else None),
+            bounds=dict(bounds), wall_time=elapsed,
             solve_time=elapsed, stats=dict(stats), message=message, log="\n".join(log),
         )
 
@@ -212,7 +214,6 @@ def solve_reference(
             search.tick()
             if search.satisfies(inst.decoy_mission(gamma), xi):
                 best = _Witness(gamma, xi, k)
-                found.append(best)
                 break
         witness_cache[key] = best
         return best
@@ -249,6 +250,7 @@ def solve_reference(
         # 2. candidates in objective order; the first opaque one is optimal
         examined = 0
         for run in rho_candidates:
+            lower[:] = [run.j_pi]  # every earlier candidate is proven not opaque
             search.tick()
             key = (run.observation, run.period)
             if key not in decoy_groups:
@@ -265,6 +267,7 @@ def solve_reference(
                 f"xi = {plan.xi}, k = {plan.k}")
             return result(Status.OPTIMAL, Termination.COMPLETED, plan)
         stats["rho_examined"] = examined
+        lower.clear()
 
         # 3. infeasible within the bounds: say which condition fails first
         if not any(search.satisfies(mission, r) for r in rho_candidates):
@@ -286,11 +289,8 @@ def solve_reference(
         return result(Status.INFEASIBLE, Termination.COMPLETED, None, why + " (bounds: " +
                       ", ".join(f"{k}={v}" for k, v in bounds.items()) + ")")
     except _Timeout:
-        if found:
-            # a verified decoy ξ is opaque on its own (ρ = ξ, witness ξ): the best one is an incumbent
-            w = min(found, key=lambda x: x.xi.order)
-            plan = build_plan(inst, w.xi.lasso, w.xi.lasso, w.gamma)
-            return result(Status.FEASIBLE, Termination.TIME_LIMIT, plan,
-                          f"time limit {time_limit} s reached; the plan is feasible, optimality not proven")
+        # Nothing to offer but a bound: the first opaque candidate found is already optimal, so a search
+        # that stops early has none.  Candidates before the current one are proven not opaque.
+        known = f"; J_rho >= {lower[-1]} is proven (within the bounds)" if lower else ""
         return result(Status.UNKNOWN, Termination.TIME_LIMIT, None,
-                      f"time limit {time_limit} s reached after {stats['runs_enumerated']} runs; nothing proven")
+                      f"time limit {time_limit} s reached after {stats['runs_enumerated']} runs; no plan found{known}")

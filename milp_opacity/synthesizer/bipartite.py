@@ -203,26 +203,30 @@ class Synthesizer:
             letters = tuple(g.edges[ys[i], ys[(i + 1) % n]]["observation"] for i in range(n))
             yield SynthCycle(ys, tuple(self.yz[y] for y in ys), letters)
 
-    def lifted_graph(self, cycle: SynthCycle) -> nx.DiGraph:
-        """The product states threaded along ``cycle``: node ``(i, v)`` with ``v ∈ UR(ys[i])``.
+    def lifted_graph(self, cycle: SynthCycle, laps: int = 1) -> nx.DiGraph:
+        """The product states threaded along ``cycle``: node ``(i, v)`` with ``v ∈ UR(ys[i mod n])``.
 
         Edges: unobservable product transitions inside position ``i`` and the
         transitions of the ``i``-th NX edge into position ``i + 1``.  A cycle of
         this graph that crosses positions is a product cycle whose observation
-        word is ``letters`` repeated.
+        word is ``letters`` repeated.  ``laps > 1`` unrolls the pattern, so that a
+        product state may occur once per lap (a simple cycle of the unrolled
+        graph can be a non-simple closed walk of the product).
         """
         g = nx.DiGraph()
         n = len(cycle)
-        for i in range(n):
-            for u, v, w in self.yz_transitions[cycle.ys[i]]:
+        m = n * laps
+        for i in range(m):
+            y, z, o = cycle.ys[i % n], cycle.zs[i % n], cycle.letters[i % n]
+            for u, v, w in self.yz_transitions[y]:
                 g.add_edge((i, u), (i, v), weight=w)
-            for v in self.z_states[cycle.zs[i]]:
+            for v in self.z_states[z]:
                 g.add_node((i, v))
-            for u, v, w in self.zy_transitions[(cycle.zs[i], cycle.letters[i])]:
-                g.add_edge((i, u), ((i + 1) % n, v), weight=w)
+            for u, v, w in self.zy_transitions[(z, o)]:
+                g.add_edge((i, u), ((i + 1) % m, v), weight=w)
         return g
 
-    def threaded_cycles(self, cycle: SynthCycle, length_bound: int | None = None, *,
+    def threaded_cycles(self, cycle: SynthCycle, length_bound: int | None = None, *, laps: int = 1,
                         include_silent: bool = False) -> Iterator[tuple[int, ...]]:
         """Concrete product cycles that follow ``cycle`` (simple cycles of :meth:`lifted_graph` that cross it).
 
@@ -233,7 +237,7 @@ class Synthesizer:
         :meth:`silent_cycles`).  The same product cycle may come back rotated
         or from another synthesizer cycle: callers deduplicate.
         """
-        g = self.lifted_graph(cycle)
+        g = self.lifted_graph(cycle, laps)
         for cyc in nx.simple_cycles(g, length_bound=length_bound):
             # Only NX edges enter observable states, so a cycle with no observable state never left its Z-state.
             if include_silent or any(self.observation(v) for _, v in cyc):

@@ -1,0 +1,109 @@
+"""The MILP engine: the golden answer, other backends, options, and the certify-and-cut guarantee."""
+
+from __future__ import annotations
+
+import pytest
+
+import milp_opacity as mo
+from milp_opacity.solve import milp as milp_mod
+from milp_opacity.certify.checker import Certificate, Failure
+from milp_opacity.solve.backends import backend_available
+from milp_opacity.solve.result import Status
+from tests.solver_contract import SolverContract
+
+
+class TestMilpHighs(SolverContract):
+    method = "milp"
+
+
+@pytest.mark.solvers
+@pytest.mark.skipif(not backend_available("cbc"), reason="CBC not installed (.ci/run installs coinor-cbc)")
+class TestMilpCbc(SolverContract):
+    method = "milp"
+    options = {"solver": "cbc"}
+
+
+@pytest.mark.solvers
+@pytest.mark.skipif(not backend_available("glpk"), reason="GLPK not installed (.ci/run installs glpk-utils)")
+class TestMilpGlpk(SolverContract):
+    method = "milp"
+    options = {"solver": "glpk"}
+
+
+def test_milp_is_the_default(case_study: mo.Instance) -> None:
+    r = mo.solve(case_study)
+    assert r.method == "milp" and r.solver == "highs"
+
+
+def test_result_reports_model_and_bounds(case_study: mo.Instance) -> None:
+    r = mo.solve(case_study, method="milp")
+    model = r.stats["model"]
+    assert model["binary_vars"] > 0 and model["integer_vars"] > 0 and model["constraints"] > 0
+    assert r.J_star == 4 and r.price_of_opacity == 1
+    # J_rho = J* proves global optimality: no bounds attached
+    assert r.bounds == {} and r.proven_global
+    assert r.bound == 4 and r.gap == 0
+
+
+def test_certificate_failure_is_cut_and_never_returned(case_study: mo.Instance, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Pretend the first decoded run fails certification: every MILP solution decoding to it must be cut."""
+    real = milp_mod.certify
+    rejected: list[mo.Lasso] = []
+
+    def flaky(inst: mo.Instance, plan: mo.Plan, **kw: object) -> Certificate:
+        if not rejected:
+            rejected.append(plan.rho)
+        if plan.rho == rejected[0]:
+            return Certificate(False, [Failure("equal_period", "injected failure")], {})
+        return real(inst, plan, **kw)
+
+    monkeypatch.setattr(milp_mod, "certify", flaky)
+    r = milp_mod.solve_milp(case_study)
+    assert rejected, "the injected failure was never hit"
+    assert any("certificate failed" in line for line in r.log.splitlines())
+    assert r.stats["cuts"] >= 1
+    if r.plan is not None:  # whatever comes back is another run, and really certifies
+        assert r.plan.rho != rejected[0]
+        assert mo.certify(case_study, r.plan).ok
+        assert r.plan.J_rho >= 4
+
+
+def test_sequence_model_is_refused_clearly(case_study: mo.Instance) -> None:
+    inst = case_study.with_options(observation="sequence")
+    with pytest.raises(mo.UnsupportedError, match="set"):
+        mo.solve(inst, method="milp")
+
+
+def test_unknown_and_missing_solvers(case_study: mo.Instance) -> None:
+    with pytest.raises(mo.OptionError, match="unknown solver 'nosuch'"):
+        mo.solve(case_study, method="milp", solver="nosuch")
+    if not backend_available("gurobi"):
+        with pytest.raises(mo.SolverNotAvailableError, match="gurobi"):
+            mo.solve(case_study, method="milp", solver="gurobi")
+
+
+def test_unknown_option_lists_legal_ones(case_study: mo.Instance) -> None:
+    with pytest.raises(mo.OptionError, match="time_limit"):
+        mo.solve(case_study, method="milp", timelimit=3)
+
+
+def test_write_model_names_the_formulation(case_study: mo.Instance, tmp_path: pytest.TempPathFactory) -> None:
+    path = tmp_path / "model.lp"  # type: ignore[operator]
+    mo.solve(case_study, method="milp", write_model=str(path))
+    text = path.read_text()
+    for name in ("flow_conservation", "connectivity", "observed_by_loop", "period_weight_is_P", "J_rho_covers_gaps",
+                 "prefix_conservation", "xi_visits_decoy"):
+        assert name in text, name
+
+
+def test_user_bounds_are_reported(case_study: mo.Instance) -> None:
+    # with P <= 7 the paper's answer (P = 8) is out of reach: no opaque plan within that bound
+    r = mo.solve(case_study, method="milp", max_period=7)
+    assert r.status == Status.INFEASIBLE and r.bounds == {"max_period": 7}
+
+
+def test_time_limit_stops_cleanly(case_study: mo.Instance) -> None:
+    r = mo.solve(case_study, method="milp", time_limit=0.0001)
+    assert r.status in (Status.OPTIMAL, Status.FEASIBLE, Status.UNKNOWN)
+    if r.plan is not None:
+        assert mo.certify(case_study, r.plan).ok
