@@ -7,10 +7,9 @@ Spot's emptiness check of the automaton intersected with the word.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Iterable, Sequence
-
 
 import spot
 from spot import buddy

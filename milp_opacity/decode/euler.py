@@ -10,8 +10,8 @@ which is reported (``exhausted``) so the caller never claims more than it knows.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Hashable, Sequence
 
 from milp_opacity.runs.lasso import primitive_root_length
 

@@ -75,7 +75,8 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
     m.decoy_choice = pyo.Var(list(inst.decoys), within=pyo.Binary, doc="the decoy proposition gamma")  # type: ignore[arg-type]
     m.one_decoy = pyo.Constraint(expr=sum(m.decoy_choice[g] for g in inst.decoys) == 1)  # type: ignore[union-attr]
 
-    for run in RUNS:
+    def add_run(run: str) -> None:
+        """One run's loop, prefix and observation coupling (a function, so each rule binds its own run)."""
         g = graphs[run]
         b = pyo.Block()
         setattr(m, run, b)
@@ -187,6 +188,9 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         b.observed_by_loop = pyo.Constraint(loop_obs_pairs, rule=lambda b, a, v: m.observed[a] >= b.product_on_loop[v])
         b.observed_only_if_seen = pyo.Constraint(obs_aps, rule=lambda b, a: m.observed[a] <= sum(
             b.prefix_visit[v] for aa, v in obs_pairs if aa == a) + sum(b.product_on_loop[v] for aa, v in loop_obs_pairs if aa == a))
+
+    for run in RUNS:
+        add_run(run)
 
     # --- rho: surveillance cost on the lifted graph -------------------------
     g = graphs["rho"]

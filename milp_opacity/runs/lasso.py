@@ -8,8 +8,9 @@ consecutive pairs of ``prefix + loop`` plus the wrap ``loop[-1] -> loop[0]``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -25,7 +26,7 @@ class Lasso:
         return {"prefix": list(self.prefix), "loop": list(self.loop)}
 
     @classmethod
-    def from_dict(cls, data: Any) -> "Lasso":
+    def from_dict(cls, data: Any) -> Lasso:
         from milp_opacity.errors import PlanError
 
         if not isinstance(data, dict) or "loop" not in data:

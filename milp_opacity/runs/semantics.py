@@ -7,8 +7,9 @@ satisfaction), so the certificate checker can use it without trusting any solver
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 from milp_opacity.buchi.translate import accepts_lasso
 from milp_opacity.runs.lasso import Lasso, canonical, primitive_root_length
@@ -87,7 +88,7 @@ class ObsWord:
         return {"prefix": [sorted(x) for x in self.prefix], "loop": [sorted(x) for x in self.loop]}
 
     @classmethod
-    def from_dict(cls, data: Any) -> "ObsWord":
+    def from_dict(cls, data: Any) -> ObsWord:
         return cls(
             tuple(frozenset(x) for x in data.get("prefix", [])), tuple(frozenset(x) for x in data.get("loop", []))
         )

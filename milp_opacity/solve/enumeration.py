@@ -319,21 +319,31 @@ def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Sear
 # the rho side: closed walks of T with exactly the decoy's period
 # ---------------------------------------------------------------------------------------------
 def _closed_walks(inst: Instance, period: int, allowed: set[str], order: list[str], max_len: int | None,
-                  limit_j: Callable[[], float], budget: _Budget, search: _Search) -> Iterator[tuple[str, ...]]:
+                  limit_j: Callable[[], float], budget: _Budget, search: _Search,
+                  words: list[tuple[frozenset[str], ...]] | None = None) -> Iterator[tuple[str, ...]]:
     """Closed walks of weight exactly ``period`` over ``allowed`` states, each starting at its smallest state.
 
     Callers keep one rotation per class and the primitive walks.  Walks whose
     π-gap already exceeds ``limit_j()`` are cut: they cannot beat the best plan.
+    ``words`` (sequence model): the target loop words; a walk's observed letters
+    must follow a rotation of one of them, lap after whole lap.
     """
     rank = {q: i for i, q in enumerate(order)}
     for s in order:
         if s in allowed:
             sub = {q for q in allowed if rank[q] >= rank[s]}
-            yield from _walks_from(inst, s, sub, period, max_len, limit_j, budget, search)
+            yield from _walks_from(inst, s, sub, period, max_len, limit_j, budget, search, words)
+
+
+def _follow(words: list[tuple[frozenset[str], ...]], cands: frozenset[tuple[int, int]], k: int,
+            letter: frozenset[str]) -> frozenset[tuple[int, int]]:
+    """The (word, offset) pairs still consistent after reading ``letter`` as the ``k``-th observed letter."""
+    return frozenset((t, r) for t, r in cands if words[t] and words[t][(r + k) % len(words[t])] == letter)
 
 
 def _walks_from(inst: Instance, s: str, sub: set[str], period: int, max_len: int | None,
-                limit_j: Callable[[], float], budget: _Budget, search: _Search) -> Iterator[tuple[str, ...]]:
+                limit_j: Callable[[], float], budget: _Budget, search: _Search,
+                words: list[tuple[frozenset[str], ...]] | None) -> Iterator[tuple[str, ...]]:
     """Iterative DFS (walks can be long) over walks from ``s`` inside ``sub``, pruned by the distance back to ``s``."""
     pi = inst.optimize
     rev = nx.DiGraph()
@@ -344,13 +354,22 @@ def _walks_from(inst: Instance, s: str, sub: set[str], period: int, max_len: int
     back: dict[str, int] = nx.single_source_dijkstra_path_length(rev, s)
     succ = {q: [y for y in inst.successors[q] if y in sub] for q in sub}
     path = [s]
-    # frame: (state, time, time of last pi, time of first pi or None, largest closed pi-gap, next successor index)
+    # frame: state, time, time of last pi, time of first pi (None: not yet), largest closed pi-gap,
+    # next successor index, observed letters so far, (word, offset) candidates (sequence model)
     first0 = 0 if pi in inst.label(s) else None
-    stack: list[list[Any]] = [[s, 0, 0, first0, 0, 0]]
+    cands0: frozenset[tuple[int, int]] = frozenset()
+    k0 = 0
+    if words is not None:
+        cands0 = frozenset((t, r) for t, wd in enumerate(words) for r in range(max(len(wd), 1)))
+        if inst.observed(s):
+            cands0, k0 = _follow(words, cands0, 0, inst.observed(s)), 1
+        if not cands0:
+            return
+    stack: list[list[Any]] = [[s, 0, 0, first0, 0, 0, k0, cands0]]
     steps = 0
     while stack:
         frame = stack[-1]
-        x, w, last, first, gap, i = frame
+        x, w, last, first, gap, i, k, cands = frame
         if i >= len(succ[x]):
             stack.pop()
             path.pop()
@@ -366,7 +385,9 @@ def _walks_from(inst: Instance, s: str, sub: set[str], period: int, max_len: int
         lim = limit_j()
         if y == s and w2 == period:
             wrap = period - last + first if first is not None else math.inf
-            if max(gap, wrap) <= lim:
+            laps_ok = words is None or any((len(words[t]) == 0 and k == 0) or (len(words[t]) and k % len(words[t]) == 0)
+                                           for t, _ in cands)
+            if max(gap, wrap) <= lim and laps_ok:
                 yield tuple(path)
             continue
         if w2 == period or w2 + back.get(y, math.inf) > period or (max_len is not None and len(path) >= max_len):
@@ -377,8 +398,13 @@ def _walks_from(inst: Instance, s: str, sub: set[str], period: int, max_len: int
             g2, f2, l2 = gap, first, last
         if g2 > lim or (w2 - l2 if f2 is not None else w2) > lim:
             continue
+        k2, c2 = k, cands
+        if words is not None and inst.observed(y):
+            c2, k2 = _follow(words, cands, k, inst.observed(y)), k + 1
+            if not c2:
+                continue
         path.append(y)
-        stack.append([y, w2, l2, f2, g2, 0])
+        stack.append([y, w2, l2, f2, g2, 0, k2, c2])
     search.bump("rho_dfs_steps", steps)
 
 
@@ -455,7 +481,8 @@ def _match_rho(inst: Instance, index: dict[tuple[int, Target], list[_Decoy]], bu
         else:
             letters = {x for t in targets for x in t.loop}  # type: ignore[attr-defined]
             allowed = {q for q in live if not obs_of[q] or obs_of[q] in letters}
-        for walk in _closed_walks(inst, per, allowed, order, max_len, limit_j, budget, search):
+        words = None if inst.observation == "set" else sorted({t.loop for t in targets}, key=repr)  # type: ignore[attr-defined]
+        for walk in _closed_walks(inst, per, allowed, order, max_len, limit_j, budget, search, words):
             if primitive_root_length(walk) != len(walk) or not _is_min_rotation(walk, rank):
                 continue
             if inst.optimize not in set().union(*(inst.label(q) for q in walk)):

@@ -343,7 +343,7 @@ def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, i
 
 
 def _failed_family(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
-                   run: str, max_mult: int, budget: int, st: "_State") -> list[tuple[dict[int, int], int]]:
+                   run: str, max_mult: int, budget: int, st: _State) -> list[tuple[dict[int, int], int]]:
     """(counts, mult) plus the scaled copies ``(i·x0, i·m0)`` that the circuit search also rejects.
 
     If ``(x, m)`` can be realised, so can ``(i·x, i·m)`` (go round i times); the converse

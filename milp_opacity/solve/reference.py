@@ -136,6 +136,7 @@ class _Search:
         key = (formula, run.word)
         got = self._sat.get(key)
         if got is None:
+            self.tick()
             self.spot_calls += 1
             got = accepts_lasso(formula, run.word.prefix, run.word.loop)
             self._sat[key] = got
@@ -169,7 +170,8 @@ def solve_reference(
     for name, value, low in (("max_prefix_steps", max_prefix_steps, 0), ("max_loop_steps", max_loop_steps, 1)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise OptionError(f"{name} must be an integer >= {low}, got {value!r}")
-    if time_limit is not None and (not isinstance(time_limit, (int, float)) or not time_limit > 0):
+    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
+                                   or not time_limit > 0):
         raise OptionError(f"time_limit must be a positive number of seconds or None, got {time_limit!r}")
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + float(time_limit)

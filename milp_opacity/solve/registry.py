@@ -9,7 +9,8 @@ from __future__ import annotations
 import importlib
 import inspect
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from milp_opacity.errors import OpacityError, OptionError, UnknownMethodError
 from milp_opacity.solve.result import Result, Status, Termination
@@ -91,7 +92,7 @@ def solve(instance: Instance, method: str = DEFAULT_METHOD, *, certify_plan: boo
     result = fn(instance, **options)
     result.wall_time = time.perf_counter() - t0
     if result.plan is not None and certify_plan:
-        cert = certify(instance, result.plan, opacity=result.plan.opaque)
+        cert = certify(instance, result.plan, opacity=(method != "unconstrained"))
         result.certificate = cert
         if not cert.ok:
             result.message = (result.message + "; " if result.message else "") + (

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import ObsWord
 
 
-class Status(str, Enum):
+class Status(StrEnum):
     """What was found."""
 
     OPTIMAL = "optimal"  # best plan, proven (within ``Result.bounds`` when those are non-empty)
@@ -30,7 +30,7 @@ class Status(str, Enum):
     ERROR = "error"  # the solver failed; see ``Result.message``
 
 
-class Termination(str, Enum):
+class Termination(StrEnum):
     """Why the solver stopped."""
 
     COMPLETED = "completed"
@@ -87,10 +87,11 @@ class Plan:
             "period": self.period,
             "observation": obs,
             "prefix_cost": self.prefix_cost,
+            "xi_period": self.xi_period,
         }
 
     @classmethod
-    def from_dict(cls, d: Any) -> "Plan":
+    def from_dict(cls, d: Any) -> Plan:
         if not isinstance(d, dict):
             raise PlanError("a plan is a JSON object with keys rho, xi, gamma, k, J_rho, ...")
         if "plan" in d and "rho" not in d:  # a saved Result
@@ -119,6 +120,7 @@ class Plan:
                 period=d.get("period"),
                 observation=obs,
                 prefix_cost=d.get("prefix_cost", 0),
+                xi_period=d.get("xi_period"),
             )
         except (TypeError, KeyError) as exc:
             raise PlanError(f"malformed plan: {exc}") from None
@@ -127,11 +129,13 @@ class Plan:
         _atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
-    def load(cls, path: str | Path) -> "Plan":
+    def load(cls, path: str | Path) -> Plan:
         try:
             data = json.loads(Path(path).read_text())
         except FileNotFoundError:
             raise PlanError(f"plan file {str(path)!r} does not exist") from None
+        except IsADirectoryError:
+            raise PlanError(f"{str(path)!r} is a directory, not a plan file") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise PlanError(f"plan file {str(path)!r} is not valid JSON: {exc}") from None
         return cls.from_dict(data)
@@ -150,10 +154,27 @@ class Plan:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    """Write all or nothing: a temporary file renamed into place."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    """Write all or nothing: a unique temporary file in the same folder, renamed into place."""
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _certificate_from(d: Any) -> Any:
+    if not d:
+        return None
+    from milp_opacity.certify.checker import Certificate, Failure
+
+    fails = [Failure(f["condition"], f["message"], f.get("values", {})) for f in d.get("failures", [])]
+    return Certificate(bool(d.get("ok")), fails, d.get("computed", {}), bool(d.get("opacity_checked", True)))
 
 
 @dataclass
@@ -207,25 +228,33 @@ class Result:
             "message": self.message,
             "plan": self.plan.to_dict() if self.plan else None,
             "certificate": self.certificate.to_dict() if self.certificate is not None else None,
+            "log": self.log,
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Result":
+    def from_dict(cls, d: dict[str, Any]) -> Result:
         return cls(
             method=d["method"], status=Status(d["status"]), termination=Termination(d["termination"]),
             plan=Plan.from_dict(d["plan"]) if d.get("plan") else None,
             objective=_unnum(d.get("objective")), bound=_unnum(d.get("bound")), gap=d.get("gap"),
             J_star=_unnum(d.get("J_star")), bounds=d.get("bounds", {}), wall_time=d.get("wall_time", 0.0),
             build_time=d.get("build_time", 0.0), solve_time=d.get("solve_time", 0.0), solver=d.get("solver"),
-            stats=d.get("stats", {}), message=d.get("message", ""),
+            stats=d.get("stats", {}), message=d.get("message", ""), log=d.get("log", ""),
+            certificate=_certificate_from(d.get("certificate")),
         )
 
     def save(self, path: str | Path) -> None:
         _atomic_write(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
-    def load(cls, path: str | Path) -> "Result":
-        return cls.from_dict(json.loads(Path(path).read_text()))
+    def load(cls, path: str | Path) -> Result:
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise PlanError(f"cannot read a result from {str(path)!r}: {exc}") from None
+        if not isinstance(data, dict) or "status" not in data:
+            raise PlanError(f"{str(path)!r} is not a saved Result (no 'status')")
+        return cls.from_dict(data)
 
     def summary(self) -> str:
         scope = "" if not self.bounds else " within " + ", ".join(f"{k}={v}" for k, v in self.bounds.items())

@@ -17,10 +17,10 @@ closed walk with gaps ``≤ λ``.  Every product node is reachable (the product
 is built reachable), so a prefix always exists.  Polynomial, no bound: the
 claim is global.
 
-Ties at ``J*``: for every accepting arc the lightest cycle through it is
-built; for its TS loop the cheapest accepted prefix (over every rotation) is
-found exactly; among these runs the smallest TS period, then the smallest
-prefix cost wins.  This is a
+Ties at ``J*``: the lightest product cycles (total weight) through an
+accepting arc are built; for each TS loop among them the cheapest accepted
+prefix (over every rotation) is found exactly; among these runs the smallest
+TS period, then the smallest prefix cost wins.  This is a
 sensible tie-break, not a proven minimum of the period over all runs with
 ``J = J*`` (only ``J*`` itself is claimed optimal).
 """
@@ -65,15 +65,15 @@ class _Segments:
         return out
 
 
-def _segments(prod: Product, u: int, is_pi: list[bool]) -> _Segments:
+def _segments(prod: Product, u: int, is_pi: list[bool], wsucc: list[list[tuple[int, int]]]) -> _Segments:
     """Dijkstra from ``u`` on (node, passed-accepting) states; π-nodes other than the start are not expanded."""
     acc = prod.accepting
     start_flag = u in acc
     dist: dict[tuple[int, bool], int] = {}
     parent: dict[tuple[int, bool], tuple[int, bool] | None] = {}
     heap: list[tuple[int, int, bool, int, bool]] = []  # (dist, node, flag, parent node, parent flag); -1 = from u
-    for v in prod.succ[u]:
-        heapq.heappush(heap, (prod.weight(u, v), v, start_flag or v in acc, -1, start_flag))
+    for v, w in wsucc[u]:
+        heapq.heappush(heap, (w, v, start_flag or v in acc, -1, start_flag))
     d: dict[int, int] = {}
     a: dict[int, int] = {}
     while heap:
@@ -87,10 +87,10 @@ def _segments(prod: Product, u: int, is_pi: list[bool]) -> _Segments:
             if flag:
                 a.setdefault(v, dv)
             continue
-        for x in prod.succ[v]:
+        for x, w in wsucc[v]:
             fx = flag or x in acc
             if (x, fx) not in dist:
-                heapq.heappush(heap, (dv + prod.weight(v, x), x, fx, v, flag))
+                heapq.heappush(heap, (dv + w, x, fx, v, flag))
     return _Segments(d, a, parent, dist)
 
 
@@ -111,25 +111,13 @@ def _shortest_in_h(segs: dict[int, _Segments], lam: int, src: int) -> tuple[dict
     return dist, par
 
 
-def _reaches(segs: dict[int, _Segments], lam: int) -> dict[int, set[int]]:
-    """Reachability sets in ``H_λ`` (small graphs: a search per node is plenty)."""
-    out: dict[int, set[int]] = {}
-    for s in segs:
-        seen = {s}
-        stack = [s]
-        while stack:
-            v = stack.pop()
-            for x, w in segs[v].d.items():
-                if w <= lam and x not in seen:
-                    seen.add(x)
-                    stack.append(x)
-        out[s] = seen
-    return out
-
-
 def _feasible(segs: dict[int, _Segments], lam: int) -> bool:
-    reach = _reaches(segs, lam)
-    return any(w <= lam and u in reach[v] for u, s in segs.items() for v, w in s.a.items())
+    """Does ``H_λ`` have a cycle through an accepting arc?  (The arc's ends lie in one SCC, since d ≤ a ≤ λ.)"""
+    h = nx.DiGraph()
+    h.add_nodes_from(segs)
+    h.add_edges_from((u, v) for u, s in segs.items() for v, w in s.d.items() if w <= lam)
+    comp = {v: i for i, c in enumerate(nx.strongly_connected_components(h)) for v in c}
+    return any(w <= lam and comp[u] == comp[v] for u, s in segs.items() for v, w in s.a.items())
 
 
 def _prefix_distances(prod: Product) -> tuple[dict[int, int], dict[int, int]]:
@@ -202,7 +190,8 @@ def solve_unconstrained(instance: Instance, *, verbose: bool = False) -> Result:
     pi = instance.optimize
     is_pi = [pi in prod.label(v) for v in range(prod.num_states)]
     pi_nodes = [v for v in range(prod.num_states) if is_pi[v]]
-    segs = {u: _segments(prod, u, is_pi) for u in pi_nodes}
+    wsucc = [[(v, prod.weight(u, v)) for v in prod.succ[u]] for u in range(prod.num_states)]
+    segs = {u: _segments(prod, u, is_pi, wsucc) for u in pi_nodes}
     stats = {"product_states": prod.num_states, "product_edges": prod.num_edges, "pi_nodes": len(pi_nodes),
              "h_arcs": sum(len(s.d) for s in segs.values())}
 
@@ -225,44 +214,53 @@ def solve_unconstrained(instance: Instance, *, verbose: bool = False) -> Result:
             lo = mid + 1
     lam = candidates[lo]
 
-    # per accepting arc: the lightest cycle through it; its TS loop z (primitive); the cheapest run with loop z.
-    # Among those runs pick the smallest TS period, then the smallest run prefix cost.
+    # The lightest closed walks of H_λ through an accepting arc (u, v): a(u, v) + dist_H(v, u), one Dijkstra
+    # per arc head v.  For each of them (weight ties only): its TS loop z (primitive) and the cheapest run with
+    # loop z; among those the smallest TS period, then the smallest run prefix cost wins.
     pre_dist, pre_par = _prefix_distances(prod)
-    best: tuple[tuple[int, int, int, tuple[str, ...], tuple[str, ...]], Lasso] | None = None
-    seen_loops: set[tuple[str, ...]] = set()
+    heads: dict[int, list[tuple[int, int]]] = {}
     for u in pi_nodes:
-        for v, w in sorted(segs[u].a.items()):
-            if w > lam:
-                continue
-            hd, hpar = _shortest_in_h(segs, lam, v)
-            if u not in hd:
-                continue
-            hpath = [u]
-            while hpath[-1] != v:
-                hpath.append(hpar[hpath[-1]])
-            hpath.reverse()  # v … u in H
-            cycle = segs[u].path(v, accepting=True)  # u→v without u: n1 … v
-            for x, y in zip(hpath, hpath[1:]):
-                cycle += segs[x].path(y, accepting=False)
-            # cycle = n1 … v … u, closed by the edge u → n1; its TS projection is z^m
-            ts = [prod.ts_state(x) for x in cycle]
-            z = ts[: primitive_root_length(ts)]
-            z = min(z[i:] + z[:i] for i in range(len(z)))  # one representative per rotation class
-            if tuple(z) in seen_loops:
-                continue
-            seen_loops.add(tuple(z))
-            found = _cheapest_run_with_loop(prod, pre_dist, pre_par, z)
-            assert found is not None, "the product cycle itself gives a run with this loop"
-            cost, lasso = found
-            key = (period(instance, lasso), cost, w + hd[u], lasso.prefix, lasso.loop)
-            if best is None or key < best[0]:
-                best = (key, lasso)
+        for v, w in segs[u].a.items():
+            if w <= lam:
+                heads.setdefault(v, []).append((u, w))
+    arcs: list[tuple[int, int, int]] = []  # (cycle weight, u, v)
+    h_parents: dict[int, dict[int, int]] = {}
+    for v, tails in sorted(heads.items()):
+        hd, h_parents[v] = _shortest_in_h(segs, lam, v)
+        arcs += [(w + hd[u], u, v) for u, w in tails if u in hd]
+    w_min = min(a[0] for a in arcs)
+    best: tuple[tuple[int, int, tuple[str, ...], tuple[str, ...]], Lasso] | None = None
+    seen_loops: set[tuple[str, ...]] = set()
+    for weight, u, v in sorted(arcs):
+        if weight > w_min:
+            break
+        hpar = h_parents[v]
+        hpath = [u]
+        while hpath[-1] != v:
+            hpath.append(hpar[hpath[-1]])
+        hpath.reverse()  # v … u in H
+        cycle = segs[u].path(v, accepting=True)  # u→v without u: n1 … v
+        for x, y in zip(hpath, hpath[1:]):
+            cycle += segs[x].path(y, accepting=False)
+        # cycle = n1 … v … u, closed by the edge u → n1; its TS projection is z^m
+        ts = [prod.ts_state(x) for x in cycle]
+        z = ts[: primitive_root_length(ts)]
+        z = min(z[i:] + z[:i] for i in range(len(z)))  # one representative per rotation class
+        if tuple(z) in seen_loops:
+            continue
+        seen_loops.add(tuple(z))
+        found = _cheapest_run_with_loop(prod, pre_dist, pre_par, z)
+        assert found is not None, "the product cycle itself gives a run with this loop"
+        cost, lasso = found
+        key = (period(instance, lasso), cost, lasso.prefix, lasso.loop)
+        if best is None or key < best[0]:
+            best = (key, lasso)
     assert best is not None
     rho = best[1]
     plan = build_plan(instance, rho)
     if plan.J_rho != lam:  # pragma: no cover - would be a bug in the construction above
         raise AssertionError(f"unconstrained: built run has J = {plan.J_rho}, expected {lam}")
-    stats["product_cycle_weight"] = best[0][2]
+    stats["product_cycle_weight"] = w_min
     if verbose:
         print(f"[unconstrained] J* = {lam}; rho = {plan.rho}; product {prod.sizes()}")
     return done(Status.OPTIMAL, plan, j=lam)

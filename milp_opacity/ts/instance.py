@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import difflib
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import networkx as nx
 
@@ -296,7 +297,7 @@ class Instance:
         ap_attr: str = "aps",
         weight_attr: str = "weight",
         propositions: Iterable[str] | None = None,
-    ) -> "Instance":
+    ) -> Instance:
         """Build an instance from a DiGraph whose nodes carry a list of APs and whose edges carry a weight."""
         if not isinstance(graph, nx.DiGraph) or graph.is_multigraph():
             raise InstanceError("from_networkx needs a networkx.DiGraph (not a multigraph or undirected graph)")
@@ -334,7 +335,7 @@ class Instance:
             d["propositions"] = sorted(self.propositions)  # type: ignore[arg-type]
         return d
 
-    def with_options(self, **changes: Any) -> "Instance":
+    def with_options(self, **changes: Any) -> Instance:
         """A copy with some mission fields changed (validated again)."""
         d = self.to_dict()
         d.update(changes)

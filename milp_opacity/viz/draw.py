@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections import defaultdict, deque
+from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -94,7 +94,7 @@ def ts_layout(inst: Instance, pos: Mapping[Any, Any] | nx.Graph | None = None) -
 
     Small systems go on a circle in declaration order with ``q0`` on the left,
     which keeps consecutive states adjacent (and is deterministic); larger ones
-    get a seeded spring layout.
+    get a stress layout (:func:`stress_layout`).
     """
     states = list(inst.states)
     if pos is not None:
@@ -109,11 +109,7 @@ def ts_layout(inst: Instance, pos: Mapping[Any, Any] | nx.Graph | None = None) -
         order = [inst.initial] + [q for q in states if q != inst.initial]
         return {q: (math.cos(math.pi - 2 * math.pi * i / n), math.sin(math.pi - 2 * math.pi * i / n))
                 for i, q in enumerate(order)}, False
-    g = inst.graph().to_undirected()
-    try:
-        raw = nx.spring_layout(g, seed=7, iterations=200)
-    except ImportError:  # very large graphs need scipy for the sparse solver
-        raw = nx.circular_layout(g)
+    raw = stress_layout(inst.graph()) if n <= 200 else nx.circular_layout(inst.graph())
     return _normalise({str(k): (float(v[0]), float(v[1])) for k, v in raw.items()}), False
 
 
@@ -167,8 +163,8 @@ def _away_from_centre(p: tuple[float, float], centre: tuple[float, float]) -> tu
 class _TSGeometry:
     """Everything the TS drawing and the plan overlays share: positions, node patches, edge curvature."""
 
-    def __init__(self, inst: Instance, pos: Pos, is_map: bool) -> None:
-        self.inst, self.pos, self.is_map = inst, pos, is_map
+    def __init__(self, inst: Instance, pos: Pos, is_map: bool, pair_rad: float = 0.18) -> None:
+        self.inst, self.pos, self.is_map, self.pair_rad = inst, pos, is_map, pair_rad
         pts = list(pos.values())
         dmin = min((math.dist(a, b) for i, a in enumerate(pts) for b in pts[i + 1:]), default=1.0) or 1.0
         if is_map:
@@ -189,7 +185,7 @@ class _TSGeometry:
         """Curvature of the base edge: straight unless the reverse edge exists (then both bend apart)."""
         if self.is_map and self.symmetric(s, t):
             return 0.0
-        return 0.18 if (t, s) in self.edges else 0.0
+        return self.pair_rad if (t, s) in self.edges else 0.0
 
     def make_patch(self, q: str, color: str) -> Any:
         x, y = self.pos[q]
@@ -236,19 +232,21 @@ def _fontsize(geom: _TSGeometry, base: float) -> float:
     return max(5.0, base - 0.25 * max(0.0, n - 6))
 
 
-def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: bool, faded: bool) -> None:
+def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: bool, faded: bool,
+               skip_lines: Iterable[tuple[str, str]] = ()) -> None:
     inst = geom.inst
     fs = _fontsize(geom, 10)
     for q in inst.states:
         ax.add_patch(geom.make_patch(q, NODE_COLORS[_node_kind(inst, q)]))
         x, y = geom.pos[q]
-        if show_names:
-            ax.text(x, y, q, ha="center", va="center", fontsize=fs if not geom.is_map else fs * 0.8,
-                    fontweight="bold", zorder=6)
         text, hidden = _label_text(inst, q, short=geom.is_map)
+        if show_names:
+            ny = y + (0.3 * geom.r if geom.is_map and text else 0.0)  # on a map the label shares the cell
+            ax.text(x, ny, q, ha="center", va="center", fontsize=fs if not geom.is_map else fs * 0.8,
+                    fontweight="bold", zorder=6)
         if text:
             if geom.is_map:
-                tx, ty, ha, va = x, y - geom.r * 1.08, "center", "top"
+                tx, ty, ha, va = x, y - (0.4 * geom.r if show_names else 0.0), "center", "center"
             else:
                 d = _away_from_centre((x, y), geom.centre)
                 tx, ty = x + d[0] * geom.r * 1.25, y + d[1] * geom.r * 1.25
@@ -268,6 +266,7 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
     ax.text(start[0], start[1], "start", ha="center", va="bottom" if d[1] >= 0 else "top", fontsize=fs * 0.75,
             color="#212121", zorder=6)
     color = "#d6d6d6" if faded else BASE_EDGE
+    skip = set(skip_lines)  # edges an overlay redraws anyway: only their weight is drawn
     done: set[tuple[str, str]] = set()
     for (s, t), w in geom.edges.items():
         if (s, t) in done:
@@ -282,8 +281,9 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
         undirected = geom.is_map and geom.symmetric(s, t)
         if undirected:
             done.add((t, s))
-        _arrow(ax, geom.pos[s], geom.pos[t], patch_a=geom.patches[s], patch_b=geom.patches[t], rad=rad,
-               color=color, lw=1.1 if not geom.is_map else 1.6, zorder=1, arrow=not undirected)
+        if (s, t) not in skip:
+            _arrow(ax, geom.pos[s], geom.pos[t], patch_a=geom.patches[s], patch_b=geom.patches[t], rad=rad,
+                   color=color, lw=1.1 if not geom.is_map else 1.6, zorder=1, arrow=not undirected)
         if show_weights:
             _weight_label(ax, _curve_point(geom.pos[s], geom.pos[t], rad), w, fs)
 
@@ -296,9 +296,10 @@ def _weight_label(ax: Axes, p: tuple[float, float], w: int, fs: float) -> None:
 def _finish(ax: Axes, geom: _TSGeometry, title: str | None) -> None:
     xs = [p[0] for p in geom.pos.values()]
     ys = [p[1] for p in geom.pos.values()]
-    m = geom.r * (3.4 if not geom.is_map else 2.2)
-    ax.set_xlim(min(xs) - m, max(xs) + m)
-    ax.set_ylim(min(ys) - m, max(ys) + m)
+    mx = geom.r * (3.4 if not geom.is_map else 1.6)  # side room for labels and the start arrow
+    my = geom.r * (2.5 if not geom.is_map else 1.9)
+    ax.set_xlim(min(xs) - mx, max(xs) + mx)
+    ax.set_ylim(min(ys) - my, max(ys) + my)
     ax.set_aspect("equal")
     ax.axis("off")
     if title:
@@ -322,8 +323,8 @@ def _new_axes(ax: Axes | None, geom: _TSGeometry, panels: int = 1) -> tuple[Figu
         return ax.figure, [ax]  # type: ignore[return-value]
     xs = [p[0] for p in geom.pos.values()]
     ys = [p[1] for p in geom.pos.values()]
-    w = max(xs) - min(xs) + 2 * geom.r * 3
-    h = max(ys) - min(ys) + 2 * geom.r * 3
+    w = max(xs) - min(xs) + 2 * geom.r * 3.4
+    h = max(ys) - min(ys) + 2 * geom.r * 2.5
     unit = 5.2 / max(w, h) if not geom.is_map else min(1.1, 11.0 / (panels * max(w, 1.0)))
     fw, fh = max(3.5, w * unit), max(3.0, h * unit) + 0.9
     fig, axes = plt.subplots(1, panels, figsize=(fw * panels, fh), squeeze=False)
@@ -363,12 +364,19 @@ def _edge_steps(lasso: Lasso) -> tuple[dict[tuple[str, str], list[int]], dict[tu
 
 
 def overlay_run(ax: Axes, geom: _TSGeometry, lasso: Lasso, *, color: str, offset: float = 0.0,
-                numbers: bool = True, label_prefix: str = "") -> None:
-    """Draw one lasso over the TS: loop edges solid (width ∝ times used) with their step numbers, prefix dashed."""
+                numbers: bool = True, label_prefix: str = "", shared: Iterable[tuple[str, str]] | None = None) -> None:
+    """Draw one lasso over the TS: loop edges solid (width ∝ times used) with their step numbers, prefix dashed.
+
+    ``offset`` bends this run's curves away from the base edge (to tell two runs apart);
+    with ``shared`` only those edges (the ones another run also uses) are bent.
+    """
+    shared_set = None if shared is None else set(shared)
+    base_offset = offset
     fs = _fontsize(geom, 10) * 0.78
     pre, loop = _edge_steps(lasso)
     for kind, steps_of in (("prefix", pre), ("loop", loop)):
         for (s, t), steps in steps_of.items():
+            offset = base_offset if shared_set is None or (s, t) in shared_set else 0.0
             lw = 2.2 + 1.0 * (len(steps) - 1) if kind == "loop" else 1.8
             ls = "-" if kind == "loop" else (0, (4, 2))
             if s == t:
@@ -384,7 +392,8 @@ def overlay_run(ax: Axes, geom: _TSGeometry, lasso: Lasso, *, color: str, offset
                        color=color, lw=lw, ls=ls, zorder=2, alpha=0.9)
                 mid = _curve_point(geom.pos[s], geom.pos[t], rad)
                 nrm = _outward(geom.pos[s], geom.pos[t], rad if rad else 1.0)
-                dist = geom.r * (0.55 if geom.is_map else 0.75)
+                # alone on the TS the numbers sit beside the curve; with a second run they sit on it
+                dist = 0.0 if offset else geom.r * (0.55 if geom.is_map else 0.75)
                 txt_at = (mid[0] + nrm[0] * dist, mid[1] + nrm[1] * dist)
             if numbers:
                 txt = ",".join((label_prefix + "p" if kind == "prefix" else label_prefix) + str(k) for k in steps)
@@ -448,12 +457,17 @@ def draw_plan(inst: Instance, plan: Plan, *, pos: Mapping[Any, Any] | nx.Graph |
             _finish(a, geom, _run_title(inst, plan, r))
     else:
         a = axes[0]
-        geom = _TSGeometry(inst, positions, is_map)
-        _draw_base(a, geom, show_weights=True, show_names=True, faded=True)
-        offsets = {"rho": 0.12, "xi": -0.12} if len(runs) == 2 else {"rho": 0.0}
+        geom = _TSGeometry(inst, positions, is_map, pair_rad=0.3)
+        used: dict[str, set[tuple[str, str]]] = {}
+        for r in runs:
+            pre, lp = _edge_steps(lassos[r])  # type: ignore[arg-type]
+            used[r] = set(pre) | set(lp)
+        both = used["rho"] & used["xi"] if len(runs) == 2 else set()
+        _draw_base(a, geom, show_weights=True, show_names=True, faded=True, skip_lines=both)
+        offsets = {"rho": 0.14, "xi": -0.14}
         for r in runs:
             overlay_run(a, geom, lassos[r], color=RUN_STYLES[r]["color"], offset=offsets[r],  # type: ignore[arg-type]
-                        numbers=numbers)
+                        numbers=numbers, shared=both)
         _finish(a, geom, "\n".join(_run_title(inst, plan, r) for r in runs))
     handles = _node_legend(inst) + _run_legend(runs, has_prefix)
     fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
@@ -469,47 +483,63 @@ def draw_plan(inst: Instance, plan: Plan, *, pos: Mapping[Any, Any] | nx.Graph |
 
 
 # ---------------------------------------------------------------- automata and graphs
-def _layers(g: nx.DiGraph, roots: Sequence[Any]) -> dict[Any, int]:
-    """BFS depth from the roots (unreached nodes go one layer past the deepest)."""
-    depth: dict[Any, int] = {}
-    dq: deque[Any] = deque()
-    for r in roots:
-        if r in g and r not in depth:
-            depth[r] = 0
-            dq.append(r)
-    while dq:
-        u = dq.popleft()
-        for v in g.successors(u):
-            if v not in depth:
-                depth[v] = depth[u] + 1
-                dq.append(v)
-    last = max(depth.values(), default=-1) + 1
-    for v in g.nodes:
-        if v not in depth:
-            depth[v] = last
-    return depth
+def stress_layout(g: nx.Graph, *, iterations: int = 300, seed: int = 0) -> dict[Any, tuple[float, float]]:
+    """Stress majorization (SMACOF, weights ``d⁻²``) on shortest-path distances: Graphviz ``neato`` in numpy.
 
-
-def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapping[tuple[Any, Any], str] | None = None,
-                 roots: Sequence[Any] = (), shape: Mapping[Any, str] | None = None,
-                 double: Iterable[Any] = (), fill: Mapping[Any, str] | None = None,
-                 edge_style: Mapping[tuple[Any, Any], str] | None = None, title: str | None = None,
-                 ax: Axes | None = None, max_lines: int = 7) -> Figure:
-    """A layered drawing (left to right, BFS depth from ``roots``) of a small labelled digraph.
-
-    The fallback when Graphviz is absent; shapes are ``circle``, ``box`` or ``ellipse``,
-    ``double`` nodes (accepting states) get a second outline.  Long node texts are cut
-    at ``max_lines`` lines.
+    Deterministic and scipy-free; good for the small automata and products a
+    reader can look at.  Unit edge length; unconnected pairs are kept apart.
     """
-    shape = shape or {}
-    fill = fill or {}
-    edge_text = edge_text or {}
-    edge_style = edge_style or {}
-    double = set(double)
-    depth = _layers(g, roots)
-    cols: dict[int, list[Any]] = defaultdict(list)
-    for v in g.nodes:  # keep insertion order inside a layer
-        cols[depth[v]].append(v)
+    import numpy as np
+
+    nodes = list(g.nodes)
+    n = len(nodes)
+    if n == 0:
+        return {}
+    if n == 1:
+        return {nodes[0]: (0.0, 0.0)}
+    und = nx.Graph(g.to_undirected()) if g.is_directed() else nx.Graph(g)
+    und.remove_edges_from(nx.selfloop_edges(und))
+    idx = {v: i for i, v in enumerate(nodes)}
+    d = np.full((n, n), np.inf)
+    for src, dist in nx.all_pairs_shortest_path_length(und):
+        for dst, k in dist.items():
+            d[idx[src], idx[dst]] = k
+    finite = d[np.isfinite(d)]
+    far = (finite.max() if finite.size else 1.0) + 1.0
+    d[~np.isfinite(d)] = far
+    np.fill_diagonal(d, 0.0)
+    w = np.zeros_like(d)
+    off = ~np.eye(n, dtype=bool)
+    w[off] = d[off] ** -2.0
+    v_mat = -w.copy()
+    np.fill_diagonal(v_mat, w.sum(axis=1))
+    v_pinv = np.linalg.pinv(v_mat)
+    ang = 2 * np.pi * np.arange(n) / n  # start on a circle in node order: deterministic
+    rng = np.random.default_rng(seed)
+    x = np.c_[np.cos(ang), np.sin(ang)] * (n / (2 * np.pi)) + rng.normal(0, 1e-3, (n, 2))
+    for _ in range(iterations):
+        diff = x[:, None, :] - x[None, :, :]
+        dist = np.sqrt((diff ** 2).sum(-1))
+        np.fill_diagonal(dist, 1.0)
+        dist = np.maximum(dist, 1e-9)
+        b_mat = -w * d / dist
+        np.fill_diagonal(b_mat, 0.0)
+        np.fill_diagonal(b_mat, -b_mat.sum(axis=1))
+        x_new = v_pinv @ (b_mat @ x)
+        if np.abs(x_new - x).max() < 1e-6:
+            x = x_new
+            break
+        x = x_new
+    # make the first principal axis horizontal (wide figures read better)
+    x = x - x.mean(axis=0)
+    _, _, vt = np.linalg.svd(x, full_matrices=False)
+    x = x @ vt.T
+    return {v: (float(x[i, 0]), float(x[i, 1])) for v, i in idx.items()}
+
+
+def _node_sizes(g: nx.DiGraph, node_text: Mapping[Any, str], shape: Mapping[Any, str],
+                max_lines: int) -> tuple[dict[Any, str], dict[Any, tuple[float, float]]]:
+    """Text (cut at ``max_lines``) and width/height in inches of each node at 8 pt."""
     texts: dict[Any, str] = {}
     size: dict[Any, tuple[float, float]] = {}
     for v in g.nodes:
@@ -517,27 +547,66 @@ def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapp
         if len(lines) > max_lines:
             lines = lines[: max_lines - 1] + [f"… +{len(lines) - max_lines + 1} more"]
         texts[v] = "\n".join(lines)
-        wchars = max(len(s) for s in lines)
-        w, h = 0.085 * wchars + 0.3, 0.16 * len(lines) + 0.22
+        wchars = max(len(t) for t in lines)
+        w, h = 0.075 * wchars + 0.25, 0.15 * len(lines) + 0.2
         if shape.get(v, "circle") == "circle":
-            w = h = max(w, h, 0.5)
+            w = h = max(w, h, 0.45)
         elif shape.get(v) == "ellipse":
-            w, h = w * 1.25, h * 1.25
+            w, h = w * 1.3, h * 1.3
         size[v] = (w, h)
-    col_w = max((size[v][0] for v in g.nodes), default=1.0) + 0.9
-    pos: dict[Any, tuple[float, float]] = {}
-    heights = {}
-    for d, vs in cols.items():
-        total = sum(size[v][1] for v in vs) + 0.45 * (len(vs) - 1)
-        heights[d] = total
-        y = total / 2
-        for v in vs:
-            pos[v] = (d * col_w, y - size[v][1] / 2)
-            y -= size[v][1] + 0.45
-    width = (max(cols) + 1) * col_w if cols else 1.0
-    height = max(heights.values(), default=1.0) + 1.0
+    return texts, size
+
+
+def _spread(pos: dict[Any, tuple[float, float]], size: Mapping[Any, tuple[float, float]],
+            g: nx.DiGraph, edge_text: Mapping[tuple[Any, Any], str]) -> dict[Any, tuple[float, float]]:
+    """Scale a unit-edge layout to inches so that no two nodes overlap and every edge has room for its label."""
+    nodes = list(pos)
+    label_w: dict[frozenset[Any], float] = defaultdict(float)
+    for (u, v), t in edge_text.items():
+        if u != v:
+            label_w[frozenset((u, v))] = max(label_w[frozenset((u, v))], 0.065 * len(t) + 0.3)
+    scale = 1.0
+    for i, u in enumerate(nodes):
+        for v in nodes[i + 1:]:
+            dx, dy = pos[u][0] - pos[v][0], pos[u][1] - pos[v][1]
+            dist = math.hypot(dx, dy) or 1e-6
+            # the boxes' half-extents along the line joining the centres, plus a gap
+            cu = abs(dx) / dist * size[u][0] / 2 + abs(dy) / dist * size[u][1] / 2
+            cv = abs(dx) / dist * size[v][0] / 2 + abs(dy) / dist * size[v][1] / 2
+            adjacent = g.has_edge(u, v) or g.has_edge(v, u)
+            need = cu + cv + (max(0.75, label_w.get(frozenset((u, v)), 0.0)) if adjacent else 0.3)
+            scale = max(scale, need / dist)
+    return {v: (x * scale, y * scale) for v, (x, y) in pos.items()}
+
+
+def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapping[tuple[Any, Any], str] | None = None,
+                 roots: Sequence[Any] = (), shape: Mapping[Any, str] | None = None,
+                 double: Iterable[Any] = (), fill: Mapping[Any, str] | None = None,
+                 edge_style: Mapping[tuple[Any, Any], str] | None = None, title: str | None = None,
+                 ax: Axes | None = None, max_lines: int = 7) -> Figure:
+    """A small labelled digraph drawn with a stress layout (like Graphviz ``neato``), in inches at 8 pt.
+
+    The fallback when Graphviz is absent; shapes are ``circle``, ``box`` or ``ellipse``,
+    ``double`` nodes (accepting states) get a second outline, ``roots`` an entry arrow.
+    Long node texts are cut at ``max_lines`` lines.
+    """
+    shape = shape or {}
+    fill = fill or {}
+    edge_text = edge_text or {}
+    edge_style = edge_style or {}
+    double = set(double)
+    texts, size = _node_sizes(g, node_text, shape, max_lines)
+    pos = _spread(stress_layout(g), size, g, edge_text)
+    xs = [p[0] for p in pos.values()] or [0.0]
+    ys = [p[1] for p in pos.values()] or [0.0]
+    centre = (sum(xs) / len(xs), sum(ys) / len(ys))
+    mx = max((sz[0] for sz in size.values()), default=1.0)
+    my = max((sz[1] for sz in size.values()), default=1.0)
+    x0, x1 = min(xs) - mx / 2 - 0.7, max(xs) + mx / 2 + 0.7
+    y0, y1 = min(ys) - my / 2 - 0.6, max(ys) + my / 2 + 0.6
     if ax is None:
-        fig, ax = plt.subplots(figsize=(min(16.0, width + 0.6), min(14.0, height + 0.8)))
+        k = min(1.0, 15.0 / (x1 - x0), 13.0 / (y1 - y0))  # shrink huge graphs to a sane figure
+        fig, ax = plt.subplots(figsize=((x1 - x0) * k, (y1 - y0) * k + 0.4))
     else:
         fig = ax.figure  # type: ignore[assignment]
     patches: dict[Any, Any] = {}
@@ -555,39 +624,39 @@ def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapp
         ax.add_patch(p)
         patches[v] = p
         if v in double:
-            inner = (Circle((x, y), w / 2 - 0.06, fill=False, ec="#424242", lw=1.0, zorder=4) if sh == "circle"
-                     else Ellipse((x, y), w - 0.12, h - 0.12, fill=False, ec="#424242", lw=1.0, zorder=4))
+            inner = (Circle((x, y), w / 2 - 0.05, fill=False, ec="#424242", lw=1.0, zorder=4) if sh == "circle"
+                     else Ellipse((x, y), w - 0.1, h - 0.1, fill=False, ec="#424242", lw=1.0, zorder=4))
             ax.add_patch(inner)
         ax.text(x, y, texts[v], ha="center", va="center", fontsize=8, zorder=5, linespacing=1.1)
     for r in roots:
         if r in pos:
-            (x, y), (w, _) = pos[r], size[r]
-            _arrow(ax, (x - w / 2 - 0.45, y), (x, y), patch_b=patches[r], color="#212121", lw=1.3, zorder=2)
+            (x, y), (w, h) = pos[r], size[r]
+            d = _away_from_centre((x, y), centre) if len(pos) > 1 else (-1.0, 0.0)
+            if g.has_edge(r, r):  # the self-loop takes the outward direction: come in from the side
+                d = (d[0] * math.cos(1.3) - d[1] * math.sin(1.3), d[0] * math.sin(1.3) + d[1] * math.cos(1.3))
+            reach = max(w, h) / 2 + 0.45
+            _arrow(ax, (x + d[0] * reach, y + d[1] * reach), (x, y), patch_b=patches[r], color="#212121", lw=1.3,
+                   zorder=2)
     for u, v in g.edges:
         style = edge_style.get((u, v), "-")
         text = edge_text.get((u, v), "")
         if u == v:
             (x, y), (w, h) = pos[u], size[u]
-            r = max(w, h) / 2 if shape.get(u, "circle") == "circle" else h / 2
-            pa, pb, rad, lab = _self_loop_points((x, y), r, (0.0, 1.0))
+            r = w / 2 if shape.get(u, "circle") == "circle" else min(w, h) / 2
+            d = _away_from_centre((x, y), centre)
+            pa, pb, rad, at = _self_loop_points((x, y), r, d)
             _arrow(ax, pa, pb, rad=rad, color="#616161", lw=1.0, ls=style, zorder=1)
-            at = lab
+            at = (at[0] + 0.12 * d[0], at[1] + 0.12 * d[1])
         else:
-            back = depth[v] <= depth[u]
-            skip = depth[v] - depth[u] > 1
-            rad = 0.18 if g.has_edge(v, u) else (0.35 if back and depth[v] == depth[u] else 0.25 if back or skip else 0.0)
+            rad = 0.28 if g.has_edge(v, u) else 0.0
             _arrow(ax, pos[u], pos[v], patch_a=patches[u], patch_b=patches[v], rad=rad, color="#616161", lw=1.0,
                    ls=style, zorder=1)
             at = _curve_point(pos[u], pos[v], rad)
         if text:
             ax.text(at[0], at[1], text, ha="center", va="center", fontsize=7, zorder=6, color="#212121",
                     bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.9})
-    xs = [p[0] for p in pos.values()] or [0.0]
-    ys = [p[1] for p in pos.values()] or [0.0]
-    mx = max((s[0] for s in size.values()), default=1.0)
-    my = max((s[1] for s in size.values()), default=1.0)
-    ax.set_xlim(min(xs) - mx / 2 - 0.6, max(xs) + mx / 2 + 0.4)
-    ax.set_ylim(min(ys) - my / 2 - 0.4, max(ys) + my / 2 + 0.7)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ax.axis("off")
     if title:
