@@ -133,12 +133,13 @@ def _outside_reference_bounds(plan: mo.Plan) -> bool:
 def _differential(seeds: range, n_states: int, laps: int = 1) -> dict[str, int]:
     """Enumeration vs the exhaustive reference.  Returns the tally; fails only on a contradiction."""
     tally = {"instances": 0, "equal": 0, "enumeration_worse": 0, "enumeration_missed": 0, "both_infeasible": 0,
-             "enumeration_better_outside_reference_bounds": 0, "not_complete": 0}
+             "enumeration_better_outside_reference_bounds": 0, "not_complete": 0, "certificate_failures": 0}
     for seed in seeds:
         inst = random_instance(seed, n_states=n_states, observation="random")
         e = mo.solve(inst, method="enumeration", time_limit=20, synthesizer_laps=laps)
         ref = mo.solve(inst, method="reference", time_limit=30, **REF_BOUNDS)
         tally["instances"] += 1
+        tally["certificate_failures"] += e.stats["certificate_failures"]
         assert e.status != mo.Status.ERROR, e.message
         if e.plan is not None:
             assert e.certificate is not None and e.certificate.ok, (seed, str(e.certificate))
@@ -168,6 +169,7 @@ def test_differential_against_reference() -> None:
     print(f"\nenumeration vs reference (n=5, seeds 0-39): {tally}")
     print(f"enumeration vs reference (n=6, seeds 100-129): {tally6}")
     total = {k: tally[k] + tally6[k] for k in tally}
+    assert total["certificate_failures"] == 0, "a candidate the enumeration believed in failed the checker"
     agree = total["equal"] + total["both_infeasible"]
     assert agree >= 0.75 * total["instances"], total  # a baseline may miss, but it is not a useless one
 
@@ -199,4 +201,5 @@ def test_differential_against_reference_large() -> None:
     print(f"\nenumeration vs reference (n=7, seeds 200-299, laps=1): {tally}")
     print(f"enumeration vs reference (n=7, seeds 300-339, laps=2): {tally2}")
     for t in (tally, tally2):
+        assert t["certificate_failures"] == 0
         assert t["equal"] + t["both_infeasible"] >= 0.6 * t["instances"], t

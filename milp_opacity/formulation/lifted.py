@@ -75,7 +75,6 @@ def _loop_components(prod: Product) -> dict[int, int]:
 def plain_loop_graph(prod: Product) -> LoopGraph:
     """The product restricted to accepting SCCs (no clock): loops of runs whose gaps need not be exact."""
     comp_of = _loop_components(prod)
-    pi = prod.instance.optimize
     keep = sorted(comp_of)
     idx = {v: i for i, v in enumerate(keep)}
     edges, ws, gaps = [], [], []
@@ -84,14 +83,14 @@ def plain_loop_graph(prod: Product) -> LoopGraph:
             if u in idx and comp_of[u] == comp_of[v]:
                 edges.append((idx[v], idx[u]))
                 ws.append(prod.weight(v, u))
-                gaps.append(None if pi not in prod.label(u) else None)
+                gaps.append(None)
     return LoopGraph(prod, [(v, 0) for v in keep], edges, ws, gaps, lifted=False, clock_bound=None)
 
 
-def lifted_loop_graph(prod: Product, clock_bound: int) -> LoopGraph:
-    """The product lifted by the clock "time since the last π", gaps ≤ ``clock_bound``."""
+def lifted_loop_graph(prod: Product, clock_bound: int, ap: str | None = None) -> LoopGraph:
+    """The product lifted by the clock "time since the last ``ap``" (default π), gaps ≤ ``clock_bound``."""
     comp_of = _loop_components(prod)
-    pi = prod.instance.optimize
+    pi = prod.instance.optimize if ap is None else ap
     is_pi = {v: pi in prod.label(v) for v in comp_of}
     # distance (within the component) from each node to the nearest π-node: prunes dead clocks
     dist: dict[int, float] = {}

@@ -189,24 +189,104 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         b.observed_only_if_seen = pyo.Constraint(obs_aps, rule=lambda b, a: m.observed[a] <= sum(
             b.prefix_visit[v] for aa, v in obs_pairs if aa == a) + sum(b.product_on_loop[v] for aa, v in loop_obs_pairs if aa == a))
 
-    for run in RUNS:
+    runs = [r for r in RUNS if r in graphs]
+    for run in runs:
         add_run(run)
 
     # --- rho: surveillance cost on the lifted graph -------------------------
-    g = graphs["rho"]
-    gap_edges = [e for e in range(g.num_edges) if g.edge_gap[e] is not None]
-    m.J_rho = pyo.Var(within=pyo.NonNegativeReals, bounds=(0, bounds.max_gap), doc="J_rho(pi): max gap of rho")
-    m.J_rho_covers_gaps = pyo.Constraint(gap_edges, rule=lambda m, e: m.J_rho >= g.edge_gap[e] * m.rho.loop_used[e])
+    if "rho" in graphs:
+        g = graphs["rho"]
+        gap_edges = [e for e in range(g.num_edges) if g.edge_gap[e] is not None]
+        m.J_rho = pyo.Var(within=pyo.NonNegativeReals, bounds=(0, bounds.max_gap), doc="J_rho(pi): max gap of rho")
+        m.J_rho_covers_gaps = pyo.Constraint(gap_edges, rule=lambda m, e: m.J_rho >= g.edge_gap[e] * m.rho.loop_used[e])
     # --- xi: visits the chosen decoy ----------------------------------------
     gx = graphs["xi"]
     m.xi_visits_decoy = pyo.Constraint(list(inst.decoys), rule=lambda m, gam: sum(  # type: ignore[arg-type]
         m.xi.on_loop[i] for i in range(gx.num_nodes) if gam in prod.label(gx.node_product(i))) >= m.decoy_choice[gam])
-    # --- objective: J_rho, then P, then rho's prefix cost (exact integer weights) --
-    m.objective = pyo.Objective(expr=k_j * m.J_rho + k_p * m.period + m.rho.prefix_cost, sense=pyo.minimize)
+    if "xi_pi" in graphs:
+        _add_ratio(m, inst, prod, graphs, pmax, mult)
+    # --- objective: J_rho, then P, then the prefix cost (exact integer weights) --
+    if "rho" in graphs:
+        m.objective = pyo.Objective(expr=k_j * m.J_rho + k_p * m.period + m.rho.prefix_cost, sense=pyo.minimize)
+    else:  # decoy-only model: the best decoy is itself an opaque plan (rho = xi), an upper bound
+        jx = m.xi_pi_clock.max_gap if "xi_pi" in graphs else 0
+        m.objective = pyo.Objective(expr=k_j * jx + k_p * m.period + m.xi.prefix_cost, sense=pyo.minimize)
     m.cuts = pyo.ConstraintList(doc="safe no-good cuts on loop supports no circuit can realise")
     m.cut_vars = pyo.VarList(within=pyo.Binary)
     mm = ModelMap(inst, prod, graphs, bounds, (k_j, k_p))
     return m, mm
+
+
+def _add_clock_copy(m: pyo.ConcreteModel, name: str, g: LoopGraph, pmax: int, active: Any) -> pyo.Block:
+    """A copy of one period ``z`` of xi's TS loop on the TS lifted by a clock (when ``active``).
+
+    Its counts project exactly onto ``xi.period_count`` (one period, so the product
+    multiplicity cannot blur the gaps); the lifted counts carry exact gaps.  The
+    relaxation: the π- and γ-copies may come from different orderings of ``z`` —
+    the decoder checks one real ordering.
+    """
+    b = pyo.Block()
+    setattr(m, name, b)
+    E = range(g.num_edges)
+    ucap = [max(1, pmax // w) for w in g.edge_weight]
+    ts_edges = set(m.xi.period_count.index_set())
+    over: dict[tuple[str, str], list[int]] = {te: [] for te in ts_edges}
+    stray = []
+    for e, (a, c) in enumerate(g.edges):
+        te = (g.product.ts_state(g.node_product(a)), g.product.ts_state(g.node_product(c)))
+        (over[te] if te in over else stray).append(e)
+    b.count = pyo.Var(E, within=pyo.NonNegativeIntegers, bounds=lambda _, e: (0, ucap[e]))
+    b.used = pyo.Var(E, within=pyo.Binary)
+    b.count_needs_used = pyo.Constraint(E, rule=lambda b, e: b.count[e] <= ucap[e] * b.used[e])
+    b.used_needs_count = pyo.Constraint(E, rule=lambda b, e: b.used[e] <= b.count[e])
+    b.flow_conservation = pyo.Constraint(range(g.num_nodes), rule=lambda b, i: sum(
+        b.count[e] for e in g.in_edges[i]) == sum(b.count[e] for e in g.out_edges[i]))
+    for e in stray:
+        b.count[e].fix(0)
+    tes = sorted(ts_edges)
+    big = {te: max(1, pmax // g.product.instance.weight(*te)) for te in tes}
+    b.projects_on_period_le = pyo.Constraint(tes, rule=lambda b, *te: sum(
+        b.count[j] for j in over[te]) - m.xi.period_count[te] <= big[te] * (1 - active))
+    b.projects_on_period_ge = pyo.Constraint(tes, rule=lambda b, *te: sum(
+        b.count[j] for j in over[te]) - m.xi.period_count[te] >= -big[te] * (1 - active))
+    if not isinstance(active, int):
+        b.off_when_inactive = pyo.Constraint(E, rule=lambda b, e: b.count[e] <= ucap[e] * active)
+    gaps = [e for e in E if g.edge_gap[e] is not None]
+    b.max_gap = pyo.Var(within=pyo.NonNegativeReals, bounds=(0, pmax), doc="the loop's max gap of this clock")
+    b.max_gap_covers = pyo.Constraint(gaps, rule=lambda b, e: b.max_gap >= g.edge_gap[e] * b.used[e])
+    b.attains = pyo.Var(gaps, within=pyo.Binary, doc="the gap-closing edge that attains the max gap")
+    if gaps:
+        b.one_attains = pyo.Constraint(expr=sum(b.attains[e] for e in gaps) == active)
+    elif isinstance(active, int):
+        b.one_attains = pyo.Constraint(rule=lambda b: pyo.Constraint.Infeasible)  # no loop fits the clock bound
+    else:
+        b.one_attains = pyo.Constraint(expr=active == 0)
+    b.attains_used = pyo.Constraint(gaps, rule=lambda b, e: b.attains[e] <= b.used[e])
+    b.max_gap_attained = pyo.Constraint(gaps, rule=lambda b, e: b.max_gap <= g.edge_gap[e] + pmax * (1 - b.attains[e]))
+    if not isinstance(active, int):
+        b.max_gap_off = pyo.Constraint(expr=b.max_gap <= pmax * active)
+    return b
+
+
+def _add_ratio(m: pyo.ConcreteModel, inst: Instance, prod: Product, graphs: dict[str, LoopGraph], pmax: int,
+               mult: int) -> None:
+    """Condition (5), J_xi(pi) = k * J_xi(gamma), on exact clock copies of xi's loop."""
+    bp = _add_clock_copy(m, "xi_pi_clock", graphs["xi_pi"], pmax, 1)
+    gam_blocks = []
+    for gi, gam in enumerate(inst.decoys):  # type: ignore[union-attr]
+        gg = graphs.get(f"xi_gamma:{gam}")
+        if gg is None or gg.num_edges == 0:
+            m.decoy_choice[gam].fix(0)
+            continue
+        gam_blocks.append(_add_clock_copy(m, f"xi_gamma_clock_{gi}", gg, pmax, m.decoy_choice[gam]))
+    G = range(1, pmax + 1)
+    m.xi_gamma_gap_is = pyo.Var(G, within=pyo.Binary, doc="J_xi(gamma) = g")
+    m.xi_gamma_gap_one = pyo.Constraint(expr=sum(m.xi_gamma_gap_is[g] for g in G) == 1)
+    m.xi_gamma_gap_value = pyo.Constraint(expr=sum(g * m.xi_gamma_gap_is[g] for g in G) == sum(b.max_gap for b in gam_blocks))
+    m.ratio_k = pyo.Var(G, within=pyo.NonNegativeIntegers, bounds=lambda _, g: (0, pmax // g), doc="k where J_xi(gamma) = g")
+    m.ratio_k_on = pyo.Constraint(G, rule=lambda m, g: m.ratio_k[g] >= m.xi_gamma_gap_is[g])
+    m.ratio_k_off = pyo.Constraint(G, rule=lambda m, g: m.ratio_k[g] <= (pmax // g) * m.xi_gamma_gap_is[g])
+    m.harmonic_decoy = pyo.Constraint(expr=bp.max_gap == sum(g * m.ratio_k[g] for g in G))
 
 
 def loop_solution(m: pyo.ConcreteModel, run: str, g: LoopGraph) -> tuple[dict[int, int], int]:

@@ -93,9 +93,16 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
     """Solve and load the incumbent (if any); normalise the termination into a short status."""
     from pyomo.opt import TerminationCondition as TC
 
-    if name == "highs" and time_limit is not None:
-        opt.config.time_limit = max(0.01, time_limit)
-    res = opt.solve(model, tee=verbose, load_solutions=False)
+    left = None if time_limit is None else max(0.01, time_limit)
+    if name == "highs":
+        # the legacy appsi interface resets config.time_limit from its own `timelimit` argument
+        res = opt.solve(model, tee=verbose, load_solutions=False, timelimit=left)
+    else:
+        if left is not None:
+            key = {"cbc": "seconds", "glpk": "tmlim", "scip": "limits/time", "gurobi": "TimeLimit",
+                   "cplex": "timelimit"}[name]
+            opt.options[key] = max(1, int(math.ceil(left))) if name in ("cbc", "glpk") else left
+        res = opt.solve(model, tee=verbose, load_solutions=False)
     tc = res.solver.termination_condition
     has_sol = len(res.solution) > 0 and tc not in (TC.infeasible, TC.infeasibleOrUnbounded)
     if has_sol:
@@ -120,4 +127,6 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
         status = "feasible"
     else:
         status = "error"
-    return SolveOutcome(status, ub if has_sol else None, lb, nodes, str(res.solver.message or ""))
+    msg = getattr(res.solver, "message", None)
+    msg = "" if msg is None or type(msg).__name__ == "UndefinedData" or str(msg) == "<undefined>" else str(msg)
+    return SolveOutcome(status, ub if has_sol else None, lb, nodes, msg)

@@ -408,6 +408,19 @@ def _walks_from(inst: Instance, s: str, sub: set[str], period: int, max_len: int
     search.bump("rho_dfs_steps", steps)
 
 
+def _min_pi_gap(inst: Instance) -> float:
+    """A lower bound on any ``J_r(π)``: the cheapest walk from a π-state to a π-state (one step at least)."""
+    pi = inst.optimize
+    g = inst.graph()
+    best = math.inf
+    for q in inst.states:
+        if pi in inst.label(q):
+            for t in inst.successors[q]:
+                d = nx.single_source_dijkstra_path_length(g, t)
+                best = min([best] + [inst.weight(q, t) + d[x] for x in d if pi in inst.label(x)])
+    return best
+
+
 def _accepting_entries(prod: Product, by_ts: dict[str, list[int]], walk: tuple[str, ...]) -> list[list[int]]:
     """For each position ``j`` of the loop, the product states at ``walk[j]`` from which looping is accepted.
 
@@ -470,10 +483,21 @@ def _match_rho(inst: Instance, index: dict[tuple[int, Target], list[_Decoy]], bu
             trackers[target] = (tr, at, parent)
         return trackers[target]
 
+    j_floor = _min_pi_gap(inst)
+    current = {"per": 0}
+
     def limit_j() -> float:
-        return math.inf if search.best is None else search.best.J_rho
+        """Largest J_rho that can still improve the incumbent at the current period (J and P are integers)."""
+        b = search.best
+        if b is None:
+            return math.inf
+        return b.J_rho if current["per"] <= b.period else b.J_rho - 1
 
     for per in sorted(by_period):
+        current["per"] = per
+        if limit_j() < j_floor:
+            search.log(f"periods >= {per} skipped: no run has a pi-gap below {j_floor}")
+            break
         targets = by_period[per]
         if inst.observation == "set":
             union = frozenset().union(*targets)  # type: ignore[arg-type]
@@ -602,7 +626,9 @@ def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, ti
             search.log("decoy enumeration stopped by the cycle budget; matching the decoys found so far")
         _match_rho(inst, index, rho_budget, search, max_cycle_length)
     except _Stop as s:
-        stop, stop_side = s.termination, stop_side or ("rho" if s.termination == Termination.BUDGET_LIMIT else "")
+        if s.termination == Termination.BUDGET_LIMIT:
+            stop_side = "decoy and rho" if stop_side else "rho"
+        stop = s.termination
     total = xi_budget.used + rho_budget.used
     stats = search.stats
     stats.update(cycles_enumerated=total, decoy_side_cycles=xi_budget.used, rho_side_cycles=rho_budget.used,

@@ -100,6 +100,7 @@ def solve_milp(
     max_iterations: int = 500,
     decode_budget: int = 200_000,
     write_model: str | None = None,
+    decoy_clocks: bool = True,
 ) -> Result:
     """Opaque-optimal plan from the MILP; see the module docstring for the exactness contract."""
     t_start = time.perf_counter()
@@ -130,62 +131,90 @@ def solve_milp(
     bounds_base = dict(max_multiplicity=max(1, prod.automaton.num_states),
                        max_prefix_repeats=len(instance.observable) + 1)  # type: ignore[arg-type]
     gap_cap = min(pmax, max_gap) if max_gap is not None else pmax
-    levels = []
-    j = int(j_star)
-    while j < gap_cap:
-        levels.append(j)
-        j *= 2
-    levels.append(gap_cap)
-    if j_star > gap_cap:
-        levels = []
     st = _State()
     xi_graph = plain_loop_graph(prod)
     result.stats["product"] = prod.sizes()
     result.stats["xi_graph"] = {"nodes": xi_graph.num_nodes, "edges": xi_graph.num_edges}
     incumbent: Plan | None = None
-    status = Status.INFEASIBLE
+    incumbent_exact = True  # the incumbent's level was solved to optimality
     termination = Termination.COMPLETED
     written = False
-    for jmax in levels:
-        left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
-        if left is not None and left <= 0:
-            termination, status = Termination.TIME_LIMIT, Status.UNKNOWN
+    stop = False
+    proven_level = 0
+    for plevel in _period_levels(int(j_star), pmax):
+        # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
+        #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
+        best_j = int(incumbent.J_rho) if incumbent is not None else None
+        tasks: list[int | None] = [None]
+        outcome_decoy = None
+        for jmax in tasks:
+            left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
+            if left is not None and left <= 0:
+                termination, stop = Termination.TIME_LIMIT, True
+                break
+            tb = time.perf_counter()
+            graphs: dict[str, LoopGraph] = {"xi": xi_graph}
+            if jmax is not None:
+                graphs["rho"] = lifted_loop_graph(prod, jmax)
+                if graphs["rho"].num_nodes == 0:
+                    st.levels.append({"max_period": plevel, "max_gap": jmax, "outcome": "empty graph"})
+                    continue
+            if decoy_clocks:  # one period of xi's TS loop, lifted by a π-clock and by each γ-clock
+                ts_prod = build_product(instance, "true")
+                graphs["xi_pi"] = lifted_loop_graph(ts_prod, plevel)
+                for gam in instance.decoys:  # type: ignore[union-attr]
+                    graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, plevel, ap=gam)
+            bounds = ModelBounds(max_period=plevel, max_gap=jmax or plevel, **bounds_base)
+            model, mmap = build_model(instance, prod, graphs, bounds)
+            keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
+            for cut in st.cuts:
+                _apply_cut(model, graphs, keys, cut)
+            st.build_time += time.perf_counter() - tb
+            st.model_stats = _model_stats(model) | {
+                "rho_lifted_nodes": graphs["rho"].num_nodes if "rho" in graphs else 0,
+                "rho_lifted_edges": graphs["rho"].num_edges if "rho" in graphs else 0,
+                "xi_lifted_edges": sum(g.num_edges for k, g in graphs.items() if k.startswith("xi_"))}
+            log.info("max_period=%d max_gap=%s: %s", plevel, jmax, st.model_stats)
+            if write_model and not written and jmax is not None:
+                model.write(str(Path(write_model)), io_options={"symbolic_solver_labels": True})
+                written = True
+            outcome, plan = _cut_loop(instance, prod, model, mmap, graphs, opt, solver, st, verbose, t_start,
+                                      time_limit, max_iterations, decode_budget)
+            st.levels.append({"max_period": plevel, "max_gap": jmax if jmax is not None else "decoy only",
+                              "outcome": outcome})
+            if jmax is None:
+                outcome_decoy = outcome
+                if outcome == "infeasible":
+                    break  # no decoy with P <= plevel: no opaque plan either
+                if plan is not None and (incumbent is None or _key(plan) < _key(incumbent)):
+                    incumbent, incumbent_exact = plan, outcome == "optimal"
+                if outcome not in ("optimal", "feasible"):
+                    termination, stop = _termination(outcome), True
+                    break
+                best_j = int(incumbent.J_rho) if incumbent is not None else None
+                hi = min(gap_cap, plevel, best_j - 1 if best_j is not None else gap_cap)
+                tasks.extend(_gap_levels(int(j_star), hi))
+                continue
+            if outcome == "infeasible":
+                continue
+            if plan is not None and (incumbent is None or _key(plan) < _key(incumbent)):
+                incumbent, incumbent_exact = plan, outcome == "optimal"
+            if outcome != "optimal":
+                termination, stop = _termination(outcome), True
+            break  # a level with a plan: larger clocks at this period bound cannot do better
+        del outcome_decoy
+        if not stop:
+            proven_level = plevel  # every plan with P <= plevel has been accounted for
+        if stop or (incumbent is not None and incumbent.J_rho == j_star):
             break
-        tb = time.perf_counter()
-        rho_graph = lifted_loop_graph(prod, jmax)
-        if rho_graph.num_nodes == 0 or xi_graph.num_nodes == 0:
-            st.levels.append({"max_gap": jmax, "outcome": "empty graph"})
-            continue
-        bounds = ModelBounds(max_period=pmax, max_gap=jmax, **bounds_base)
-        graphs = {"rho": rho_graph, "xi": xi_graph}
-        model, mmap = build_model(instance, prod, graphs, bounds)
-        keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
-        for cut in st.cuts:
-            _apply_cut(model, graphs, keys, cut)
-        st.build_time += time.perf_counter() - tb
-        st.model_stats = _model_stats(model) | {"rho_lifted_nodes": rho_graph.num_nodes,
-                                                "rho_lifted_edges": rho_graph.num_edges}
-        log.info("max_gap=%d: %s", jmax, st.model_stats)
-        if write_model and not written:
-            model.write(str(Path(write_model)), io_options={"symbolic_solver_labels": True})
-            written = True
-        outcome, plan = _cut_loop(instance, prod, model, mmap, graphs, opt, solver, st, verbose, t_start,
-                                  time_limit, max_iterations, decode_budget)
-        st.levels.append({"max_gap": jmax, "outcome": outcome})
-        if plan is not None:
-            incumbent = plan
-            if outcome == "optimal":
-                status = Status.OPTIMAL if st.undecided == 0 and mip_gap == 0 else Status.FEASIBLE
-            else:
-                status = Status.FEASIBLE
-                termination = Termination.TIME_LIMIT if outcome == "time_limit" else Termination.BUDGET_LIMIT
-            break
-        if outcome == "infeasible":
-            continue
-        status = Status.UNKNOWN
-        termination = Termination.TIME_LIMIT if outcome == "time_limit" else (
-            Termination.BUDGET_LIMIT if outcome == "iterations" else Termination.ERROR)
-        break
+    # On a stop, the claim shrinks to the last period level that was completed (reported in bounds).
+    claim_period = pmax if termination == Termination.COMPLETED else proven_level
+    if incumbent is None:
+        status = Status.INFEASIBLE if claim_period > 0 else Status.UNKNOWN
+    elif claim_period >= incumbent.period and incumbent_exact and st.undecided == 0 and mip_gap == 0:
+        status = Status.OPTIMAL
+    else:
+        status = Status.FEASIBLE
     result.plan = incumbent
     result.status, result.termination = status, termination
     if incumbent is not None:
@@ -196,13 +225,16 @@ def solve_milp(
         result.bound = j_star
     global_claim = incumbent is not None and status == Status.OPTIMAL and incumbent.J_rho == j_star
     if not global_claim:
-        result.bounds = {"max_period": pmax}
+        result.bounds = {"max_period": claim_period or pmax}
         if max_gap is not None and max_gap < pmax:
             result.bounds["max_gap"] = max_gap
     if status == Status.INFEASIBLE:
-        result.message = (f"no opaque plan with period ≤ {pmax}"
+        result.message = (f"no opaque plan with period ≤ {claim_period}"
                           + (f" and J_rho ≤ {max_gap}" if max_gap is not None and max_gap < pmax else "")
                           + " (every MILP level infeasible after safe cuts)")
+    if termination != Termination.COMPLETED and claim_period < pmax:
+        result.message += (("; " if result.message else "") + f"stopped ({termination.value}) before periods up to "
+                           f"{pmax} were searched: the claim holds for P ≤ {claim_period}")
     if st.undecided:
         result.message += f"; {st.undecided} support(s) cut after the circuit search hit decode_budget: optimality not proven"
     result.build_time, result.solve_time = st.build_time, st.solve_time
@@ -216,10 +248,37 @@ def solve_milp(
     return result
 
 
+def _key(plan: Plan) -> tuple[float, int, int]:
+    return (plan.J_rho, plan.period, plan.prefix_cost)
+
+
+def _termination(outcome: str) -> Termination:
+    return {"time_limit": Termination.TIME_LIMIT, "feasible": Termination.TIME_LIMIT,
+            "iterations": Termination.BUDGET_LIMIT}.get(outcome, Termination.ERROR)
+
+
+def _period_levels(j_star: int, pmax: int) -> list[int]:
+    """Period bounds tried in turn: small first (cheap models), doubling up to ``pmax``."""
+    levels, p = [], max(8, 2 * j_star)
+    while p < pmax:
+        levels.append(p)
+        p *= 2
+    return levels + [pmax]
+
+
+def _gap_levels(j_star: int, hi: int) -> list[int]:
+    """Clock bounds for rho: J* (often enough, and the cheapest model), then ``hi`` (empty if hi < J*)."""
+    if hi < j_star:
+        return []
+    return sorted({j_star, hi})
+
+
 def _apply_cut(model: pyo.ConcreteModel, graphs: dict[str, LoopGraph], keys: dict[str, dict[Any, int]],
                cut: list[_Cut]) -> None:
     parts = []
     for c in cut:
+        if c.run not in keys:
+            return  # this model has no such run (decoy-only model): the cut does not apply
         idx = keys[c.run]
         if any(k not in idx for k in c.counts):
             return  # that support does not exist in this model: nothing to cut
@@ -256,7 +315,8 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         period = int(round(pyo.value(model.period)))
         decoded: dict[str, tuple[Lasso, str | None] | None] = {}
         cut_now: list[_Cut] = []
-        for run in ("rho", "xi"):
+        runs = [r for r in ("rho", "xi") if r in graphs]
+        for run in runs:
             g = graphs[run]
             counts, mult = loop_solution(model, run, g)
             pcounts, start, entry = prefix_solution(model, run, prod)
@@ -278,12 +338,13 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
                 _apply_cut(model, graphs, keys, [c])
             st.log.append(f"  cut {[c.run for c in cut_now]}: no circuit realises the support with period {period}")
             continue
-        (rho, _), (xi, gamma) = decoded["rho"], decoded["xi"]  # type: ignore[misc]
+        xi, gamma = decoded["xi"]  # type: ignore[misc]
+        rho = decoded["rho"][0] if "rho" in decoded else xi  # type: ignore[index]
         plan = build_plan(inst, rho, xi, gamma)
         cert = certify(inst, plan)
         if not cert.ok:
             joint = []
-            for run in ("rho", "xi"):
+            for run in runs:
                 counts, mult = loop_solution(model, run, graphs[run])
                 joint.append(_Cut(run, {ekeys[run][e]: c for e, c in counts.items()}, mult))
             st.cuts.append(joint)

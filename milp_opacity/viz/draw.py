@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import re
+import textwrap
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -168,7 +169,7 @@ class _TSGeometry:
         pts = list(pos.values())
         dmin = min((math.dist(a, b) for i, a in enumerate(pts) for b in pts[i + 1:]), default=1.0) or 1.0
         if is_map:
-            self.r = 0.27 * dmin
+            self.r = 0.24 * dmin
         else:
             span = max(max(p[0] for p in pts) - min(p[0] for p in pts),
                        max(p[1] for p in pts) - min(p[1] for p in pts)) or 1.0
@@ -239,7 +240,7 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
     for q in inst.states:
         ax.add_patch(geom.make_patch(q, NODE_COLORS[_node_kind(inst, q)]))
         x, y = geom.pos[q]
-        text, hidden = _label_text(inst, q, short=geom.is_map)
+        text, hidden = _label_text(inst, q, short=geom.is_map or len(inst.states) > 10)
         if show_names:
             ny = y + (0.3 * geom.r if geom.is_map and text else 0.0)  # on a map the label shares the cell
             ax.text(x, ny, q, ha="center", va="center", fontsize=fs if not geom.is_map else fs * 0.8,
@@ -257,10 +258,9 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
     # initial state: a short arrow from nowhere
     x0, y0 = geom.pos[inst.initial]
     d = (-1.0, 0.0) if geom.is_map else _away_from_centre((x0, y0), geom.centre)
-    if not geom.is_map:
-        d = (d[0] * 0.6 - 0.4, d[1] * 0.6 + 0.5)
-        n = math.hypot(*d)
-        d = (d[0] / n, d[1] / n)
+    if not geom.is_map:  # beside the label, which sits straight outwards
+        a = math.radians(-55)
+        d = (d[0] * math.cos(a) - d[1] * math.sin(a), d[0] * math.sin(a) + d[1] * math.cos(a))
     start = (x0 + d[0] * geom.r * 2.6, y0 + d[1] * geom.r * 2.6)
     _arrow(ax, start, (x0, y0), patch_b=geom.patches[inst.initial], color="#212121", lw=1.4, zorder=2)
     ax.text(start[0], start[1], "start", ha="center", va="bottom" if d[1] >= 0 else "top", fontsize=fs * 0.75,
@@ -315,7 +315,10 @@ def _node_legend(inst: Instance) -> list[Any]:
         "hidden": "other hidden label",
         "none": "no label",
     }
-    return [Patch(fc=NODE_COLORS[k], ec="#424242", label=names[k]) for k in NODE_COLORS if k in kinds]
+    out: list[Any] = [Patch(fc=NODE_COLORS[k], ec="#424242", label=names[k]) for k in NODE_COLORS if k in kinds]
+    if any(inst.label(q) - inst.observable for q in inst.states):  # type: ignore[operator]
+        out.append(Patch(fc="none", ec="none", label="italic label: hidden from the intruder"))
+    return out
 
 
 def _new_axes(ax: Axes | None, geom: _TSGeometry, panels: int = 1) -> tuple[Figure, list[Axes]]:
@@ -325,7 +328,10 @@ def _new_axes(ax: Axes | None, geom: _TSGeometry, panels: int = 1) -> tuple[Figu
     ys = [p[1] for p in geom.pos.values()]
     w = max(xs) - min(xs) + 2 * geom.r * 3.4
     h = max(ys) - min(ys) + 2 * geom.r * 2.5
-    unit = 5.2 / max(w, h) if not geom.is_map else min(1.1, 11.0 / (panels * max(w, 1.0)))
+    if geom.is_map:
+        unit = min(1.5, 12.0 / (panels * max(w, 1.0)))
+    else:  # big enough that a state name fits in its circle (radius ≥ 0.25 in), within 14 in per panel
+        unit = min(max(5.2 / max(w, h), 0.25 / geom.r), 14.0 / max(w, h))
     fw, fh = max(3.5, w * unit), max(3.0, h * unit) + 0.9
     fig, axes = plt.subplots(1, panels, figsize=(fw * panels, fh), squeeze=False)
     return fig, list(axes[0])
@@ -377,7 +383,7 @@ def overlay_run(ax: Axes, geom: _TSGeometry, lasso: Lasso, *, color: str, offset
     for kind, steps_of in (("prefix", pre), ("loop", loop)):
         for (s, t), steps in steps_of.items():
             offset = base_offset if shared_set is None or (s, t) in shared_set else 0.0
-            lw = 2.2 + 1.0 * (len(steps) - 1) if kind == "loop" else 1.8
+            lw = 2.2 + min(2.4, 0.8 * (len(steps) - 1)) if kind == "loop" else 1.8
             ls = "-" if kind == "loop" else (0, (4, 2))
             if s == t:
                 pa, pb, rad, lab = _self_loop_points(geom.pos[s], geom.r * (1.0 + offset), geom.loop_dir(s))
@@ -396,7 +402,11 @@ def overlay_run(ax: Axes, geom: _TSGeometry, lasso: Lasso, *, color: str, offset
                 dist = 0.0 if offset else geom.r * (0.55 if geom.is_map else 0.75)
                 txt_at = (mid[0] + nrm[0] * dist, mid[1] + nrm[1] * dist)
             if numbers:
-                txt = ",".join((label_prefix + "p" if kind == "prefix" else label_prefix) + str(k) for k in steps)
+                tag = label_prefix + ("p" if kind == "prefix" else "")
+                shown = steps if len(steps) <= 4 else [steps[0], steps[1], "…", steps[-1]]
+                txt = ",".join(f"{tag}{k}" if k != "…" else "…" for k in shown)
+                if len(steps) > 4:
+                    txt += f" (×{len(steps)})"
                 ax.text(txt_at[0], txt_at[1], txt, ha="center", va="center", fontsize=fs, color="white",
                         fontweight="bold", zorder=7,
                         bbox={"boxstyle": "round,pad=0.2", "fc": color, "ec": "none", "alpha": 0.95})
@@ -420,12 +430,16 @@ def _run_legend(runs: Sequence[str], has_prefix: Mapping[str, bool]) -> list[Any
     return out
 
 
-def _run_title(inst: Instance, plan: Plan, run: str) -> str:
+def _run_title(inst: Instance, plan: Plan, run: str, width: int = 52) -> str:
+    """Run and costs for a panel title; long runs are wrapped so that two panels never overlap."""
     if run == "rho":
-        return (f"ρ = {plan.rho}\nJ_ρ({inst.optimize}) = {_fmt(plan.J_rho)},  P = {plan.period}")
-    assert plan.xi is not None
-    return (f"ξ = {plan.xi}\nJ_ξ({inst.optimize}) = {_fmt(plan.J_xi_pi)} = {plan.k} · J_ξ({plan.gamma}) = "
-            f"{_fmt(plan.J_xi_gamma)},  P = {plan.xi_period if plan.xi_period is not None else plan.period}")
+        head, costs = f"ρ = {plan.rho}", f"J_ρ({inst.optimize}) = {_fmt(plan.J_rho)},  P = {plan.period}"
+    else:
+        assert plan.xi is not None
+        head = f"ξ = {plan.xi}"
+        costs = (f"J_ξ({inst.optimize}) = {_fmt(plan.J_xi_pi)} = {plan.k} · J_ξ({plan.gamma}) = "
+                 f"{_fmt(plan.J_xi_gamma)},  P = {plan.xi_period if plan.xi_period is not None else plan.period}")
+    return "\n".join(textwrap.wrap(head, width, subsequent_indent="    ") + [costs])
 
 
 def _fmt(x: Any) -> str:

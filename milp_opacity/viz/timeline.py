@@ -15,6 +15,7 @@ that the largest gap drawn is exactly ``surveillance_cost``.
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -229,7 +230,8 @@ def plot_timeline(inst: Instance, plan: Plan, *, periods: int = 2, title: str | 
             ratio = (f"k = {int(jp // jg)}  (J_ξ({pi}) = k · J_ξ({plan.gamma}))"
                      if not (math.isinf(jp) or math.isinf(jg)) and jp % jg == 0 else "NOT an integer ratio")
             head = f"ξ = {lasso}:   J_ξ({pi}) = {_fmt(jp)},  J_ξ({plan.gamma}) = {_fmt(jg)},  {ratio}"
-        ax.set_title(head, fontsize=9.5, loc="left")
+        ax.set_title("\n".join(textwrap.wrap(head, int(fig.get_figwidth() * 13), subsequent_indent="    ")),
+                     fontsize=9.5, loc="left")
     axes[-1, 0].set_xlabel("time (t = 0 at the initial state; dotted lines: period boundaries)")
     o_rho = observation(inst, plan.rho)
     sees = ("which observable propositions ever occur (set model), not when, and the period"
@@ -245,7 +247,8 @@ def plot_timeline(inst: Instance, plan: Plan, *, periods: int = 2, title: str | 
         lines.append("Same observation and same period: it cannot tell whether the robot serves "
                      f"{pi} (ρ) or {plan.gamma} (ξ)." if same else
                      "The observations or periods DIFFER: this plan is not opaque.")
-    fig.suptitle(title if title is not None else f"{inst.name}: timeline over {periods} periods", fontsize=11)
+    span = f"{periods} period{'s' if periods != 1 else ''}"
+    fig.suptitle(title if title is not None else f"{inst.name}: timeline over {span}", fontsize=11)
     foot = 0.24 * len(lines) + 0.15  # inches reserved for the footer
     fig.tight_layout(rect=(0, foot / fig.get_figheight(), 1, 0.97))
     fig.text(0.01, 0.06 / fig.get_figheight(), "\n".join(lines), fontsize=9, ha="left", va="bottom")

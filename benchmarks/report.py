@@ -1,0 +1,468 @@
+"""Turn benchmark CSVs into Markdown tables and PNG plots.
+
+    python -m benchmarks.report results.csv [more.csv ...] --out-dir docs/benchmarks/
+
+"Solved" means a proof (status ``optimal`` or ``infeasible``) within the
+run's time limit by the run's own wall clock; a run that finishes after its
+limit, times out, crashes or is skipped is not solved.  Enumeration's
+``optimal`` is "best among what Algorithm 1 explores" and the MILP's may hold
+within ``max_period`` (the ``bounds`` column): the tables count both as
+finished, and say how many MILP claims were global.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import statistics
+import sys
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+PROVEN = ("optimal", "infeasible")
+FAILED = ("timeout", "crashed", "error")
+
+
+@dataclass(frozen=True)
+class Run:
+    """One CSV row, typed for what the report needs."""
+
+    raw: dict[str, str]
+
+    def __getitem__(self, key: str) -> str:
+        return self.raw.get(key, "")
+
+    def num(self, key: str) -> float | None:
+        v = self.raw.get(key, "")
+        if v in ("", None):
+            return None
+        if v == "inf":
+            return math.inf
+        try:
+            return float(v)
+        except ValueError:
+            return None
+
+    @property
+    def series(self) -> str:
+        """What a line in a plot stands for: the method, and the backend for the MILP."""
+        m, s = self["method"], self["solver"]
+        return f"{m} ({s})" if m == "milp" and s else m
+
+    @property
+    def size(self) -> int:
+        return int(self["size"])
+
+    @property
+    def instance_key(self) -> tuple[str, int, int]:
+        return (self["family"], self.size, int(self["seed"]))
+
+    @property
+    def solved(self) -> bool:
+        wall, limit = self.num("wall_time"), self.num("time_limit")
+        return self["status"] in PROVEN and wall is not None and (limit is None or wall <= limit)
+
+    @property
+    def global_claim(self) -> bool:
+        return self.solved and self["method"] == "milp" and not self["bounds"]
+
+
+def load(paths: Iterable[str | Path]) -> list[Run]:
+    rows: dict[str, Run] = {}
+    for p in paths:
+        with Path(p).open(newline="") as fh:
+            for r in csv.DictReader(fh):
+                if r.get("run_id"):
+                    rows[r["run_id"]] = Run(r)  # a later file wins for a repeated run id
+    return list(rows.values())
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    if x is None:
+        return "–"
+    if math.isinf(x):
+        return "∞"
+    if x == int(x) and abs(x) < 1e6:
+        return str(int(x))
+    return f"{x:.{digits}g}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def _geomean(xs: list[float]) -> float | None:
+    xs = [x for x in xs if x > 0]
+    return math.exp(sum(math.log(x) for x in xs) / len(xs)) if xs else None
+
+
+def _ts_states(runs: list[Run]) -> dict[tuple[str, int, int], int]:
+    out: dict[tuple[str, int, int], int] = {}
+    for r in runs:
+        v = r.num("ts_states")
+        if v is not None:
+            out[r.instance_key] = int(v)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# tables
+# ---------------------------------------------------------------------------------------------
+def largest_solved(runs: list[Run]) -> list[dict[str, Any]]:
+    """Per family and series: the largest size solved, the sizes solved without a gap, the first failure."""
+    states = _ts_states(runs)
+    groups: dict[tuple[str, str], list[Run]] = defaultdict(list)
+    for r in runs:
+        groups[(r["family"], r.series)].append(r)
+    out = []
+    for (fam, series), rs in sorted(groups.items()):
+        by_size: dict[int, list[Run]] = defaultdict(list)
+        for r in rs:
+            by_size[r.size].append(r)
+        solved_sizes = [n for n, g in by_size.items() if all(r.solved for r in g)]
+        largest = max(solved_sizes, default=None)
+        prefix = None
+        first_fail: tuple[int, str] | None = None
+        for n in sorted(by_size):
+            if all(r.solved for r in by_size[n]):
+                prefix = n if first_fail is None else prefix
+            elif first_fail is None:
+                bad = next(r for r in by_size[n] if not r.solved)
+                why = bad["status"] if bad["status"] not in PROVEN else f"{bad['status']} after {_fmt(bad.num('wall_time'))} s"
+                first_fail = (n, why)
+        seeds = {int(r["seed"]) for r in rs}
+        ts_at = max((states[(fam, largest, s)] for s in seeds if (fam, largest, s) in states), default=None)
+        out.append({
+            "family": fam, "series": series, "largest": largest, "ts_states": ts_at, "prefix": prefix,
+            "first_fail": first_fail, "solved": sum(r.solved for r in rs), "attempted": len(rs),
+            "global": sum(r.global_claim for r in rs),
+            "max_solved_time": max((r.num("wall_time") or 0.0 for r in rs if r.solved), default=None),
+        })
+    return out
+
+
+def target_table(largest: list[dict[str, Any]], milp: str = "milp (highs)") -> list[dict[str, Any]]:
+    """Issue 4's measure: TS states of the largest MILP-solved instance over the largest enumeration-solved one."""
+    by = {(d["family"], d["series"]): d for d in largest}
+    out = []
+    for fam in sorted({d["family"] for d in largest}):
+        e, m = by.get((fam, "enumeration")), by.get((fam, milp))
+        if e is None or m is None:
+            continue
+        es, ms = e["ts_states"], m["ts_states"]
+        ratio = (ms / es) if es and ms else None
+        out.append({"family": fam, "enum_states": es, "milp_states": ms, "ratio": ratio,
+                    "enum_censored": e["largest"] is not None and e["first_fail"] is None,
+                    "milp_censored": m["largest"] is not None and m["first_fail"] is None})
+    return out
+
+
+def time_ratios(runs: list[Run], num: str = "enumeration", den: str = "milp (highs)") -> dict[str, list[tuple[Any, ...]]]:
+    """Per family: (size, seed, ts_states, t_num, t_den, ratio) on instances both series solve."""
+    idx: dict[tuple[str, tuple[str, int, int]], Run] = {(r.series, r.instance_key): r for r in runs}
+    out: dict[str, list[tuple[Any, ...]]] = defaultdict(list)
+    for (series, key), r in sorted(idx.items()):
+        if series != num or not r.solved:
+            continue
+        d = idx.get((den, key))
+        if d is None or not d.solved:
+            continue
+        tn, td = r.num("wall_time"), d.num("wall_time")
+        if tn is None or td is None or td <= 0:
+            continue
+        out[key[0]].append((key[1], key[2], r.num("ts_states"), tn, td, tn / td))
+    return dict(out)
+
+
+def disagreements(runs: list[Run]) -> list[str]:
+    """Answers that contradict each other or a known optimum: each one is a bug somewhere (or a stated bound)."""
+    notes = []
+    by_inst: dict[tuple[str, int, int], list[Run]] = defaultdict(list)
+    for r in runs:
+        by_inst[r.instance_key].append(r)
+    for key, rs in sorted(by_inst.items()):
+        plans = [r for r in rs if r["status"] in ("optimal", "feasible") and r.num("objective") is not None]
+        for r in plans:
+            k = r.num("known_optimum")
+            if r["status"] == "optimal" and k is not None and r.num("objective") != k:
+                notes.append(f"`{r['run_id']}`: 'optimal' J={r['objective']} but the known optimum is {r['known_optimum']}")
+        milp_opt = [r for r in rs if r["method"] == "milp" and r["status"] == "optimal"]
+        for m in milp_opt:
+            better = [p for p in plans if (p.num("objective") or 0) < (m.num("objective") or 0)]
+            for p in better:
+                notes.append(f"{key}: {p.series} certified J={p['objective']} below milp ({m['solver']})'s 'optimal' "
+                             f"J={m['objective']} (claimed within {m['bounds'] or 'no bounds'})")
+        objs = {r.num("objective") for r in milp_opt}
+        if len(objs) > 1:
+            notes.append(f"{key}: MILP backends disagree on the optimum: "
+                         + ", ".join(f"{r['solver']}={r['objective']}" for r in milp_opt))
+        for i in (r for r in rs if r["status"] == "infeasible"):
+            if plans:
+                p = min(plans, key=lambda r: r.num("objective") or 0)
+                extra = (" (enumeration is incomplete: a missed solution, not a contradiction)"
+                         if i["method"] == "enumeration" else f" (claimed within {i['bounds'] or 'no bounds'})")
+                notes.append(f"{key}: {i.series} says infeasible but {p.series} found J={p['objective']}{extra}")
+    return notes
+
+
+def status_counts(runs: list[Run]) -> dict[str, dict[str, int]]:
+    out: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    for r in runs:
+        out[r.series][r["status"] or "?"] += 1
+        if r["status"] in PROVEN and not r.solved:
+            out[r.series]["over the limit"] += 1
+    return {k: dict(v) for k, v in out.items()}
+
+
+def overshoot(runs: list[Run]) -> list[str]:
+    """Runs whose own wall clock exceeds their time limit by more than 10 % (the solver ignored its limit)."""
+    notes = []
+    for r in runs:
+        wall, limit = r.num("wall_time"), r.num("time_limit")
+        if wall is not None and limit and wall > 1.1 * limit and r["status"] not in ("timeout", "skipped"):
+            notes.append(f"{r['run_id']}: {r['status']} after {wall:.1f} s (limit {limit:g} s)")
+    return notes
+
+
+def solver_table(runs: list[Run]) -> tuple[list[list[str]], list[str]]:
+    """Per MILP backend: solved, failures, times on the instances every backend solved, ratio to HiGHS."""
+    milp = [r for r in runs if r["method"] == "milp"]
+    backends = sorted({r["solver"] for r in milp}, key=lambda s: (s != "highs", s))
+    by_inst: dict[tuple[str, int, int], dict[str, Run]] = defaultdict(dict)
+    for r in milp:
+        by_inst[r.instance_key][r["solver"]] = r
+    common = [k for k, d in by_inst.items() if all(b in d and d[b].solved for b in backends)]
+    rows = []
+    for b in backends:
+        rs = [r for r in milp if r["solver"] == b]
+        times = [by_inst[k][b].num("wall_time") or 0.0 for k in common]
+        ratios = [(by_inst[k][b].num("wall_time") or 0.0) / max(1e-9, by_inst[k]["highs"].num("wall_time") or 0.0)
+                  for k in common if "highs" in by_inst[k]]
+        rows.append([
+            b, f"{sum(r.solved for r in rs)}/{len(rs)}",
+            str(sum(r["status"] == "timeout" for r in rs)),
+            str(sum(r["status"] in ("unknown", "feasible") for r in rs)),
+            str(sum(r["status"] in ("error", "crashed") for r in rs)),
+            _fmt(statistics.median(times)) if times else "–",
+            _fmt(_geomean(ratios)) if ratios and b != "highs" else ("1" if b == "highs" and ratios else "–"),
+        ])
+    return rows, [f"{k[0]} n={k[1]} s={k[2]}" for k in sorted(common)]
+
+
+# ---------------------------------------------------------------------------------------------
+# plots
+# ---------------------------------------------------------------------------------------------
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _series_style(series: list[str]) -> dict[str, dict[str, Any]]:
+    markers = "osD^vP*X"
+    return {s: {"marker": markers[i % len(markers)], "color": f"C{i}"} for i, s in enumerate(sorted(series))}
+
+
+def plot_time_vs_size(runs: list[Run], path: Path, title: str) -> None:
+    """Wall time vs TS states, log-log, one panel per family; unsolved runs drawn hollow at their time."""
+    plt = _plt()
+    fams = sorted({r["family"] for r in runs})
+    style = _series_style(list({r.series for r in runs}))
+    ncol = min(2, len(fams))
+    nrow = math.ceil(len(fams) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6 * ncol, 4 * nrow), squeeze=False)
+    for ax, fam in zip(axes.flat, fams):
+        rs = [r for r in runs if r["family"] == fam and r["status"] != "skipped"]
+        for s in sorted({r.series for r in rs}):
+            pts = sorted((r.num("ts_states") or 0, r.num("wall_time") or 0, r.solved) for r in rs if r.series == s)
+            if not pts:
+                continue
+            st = style[s]
+            ax.plot([p[0] for p in pts], [max(p[1], 1e-3) for p in pts], color=st["color"], alpha=0.5)
+            ok = [p for p in pts if p[2]]
+            bad = [p for p in pts if not p[2]]
+            ax.scatter([p[0] for p in ok], [max(p[1], 1e-3) for p in ok], label=s, **st)
+            if bad:
+                ax.scatter([p[0] for p in bad], [max(p[1], 1e-3) for p in bad], facecolors="none",
+                           edgecolors=st["color"], marker=st["marker"])
+        limits = {r.num("time_limit") for r in rs if r.num("time_limit")}
+        for lim in limits:
+            ax.axhline(lim, color="grey", ls="--", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(fam)
+        ax.set_xlabel("TS states")
+        ax.set_ylabel("wall time [s]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in list(axes.flat)[len(fams):]:
+        ax.axis("off")
+    fig.suptitle(title + " (filled: solved within the limit; hollow: not solved; dashed: time limit)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_price_of_opacity(runs: list[Run], path: Path) -> None:
+    """Price of opacity J_ρ/J* of the proven optima vs TS states, per family (MILP answers first)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fams = sorted({r["family"] for r in runs})
+    best: dict[tuple[str, int, int], Run] = {}
+    for r in runs:  # one point per instance: prefer the MILP's proven optimum, else enumeration's
+        if r["status"] != "optimal" or r.num("price_of_opacity") is None:
+            continue
+        cur = best.get(r.instance_key)
+        if cur is None or (r["method"] == "milp" and cur["method"] != "milp"):
+            best[r.instance_key] = r
+    for i, fam in enumerate(fams):
+        pts = sorted((r.num("ts_states") or 0, r.num("price_of_opacity") or 0) for k, r in best.items() if k[0] == fam)
+        if pts:
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="osD^v"[i % 5], label=fam, color=f"C{i}")
+    ax.set_xscale("log")
+    ax.set_xlabel("TS states")
+    ax.set_ylabel("price of opacity J_ρ / J*")
+    ax.axhline(1, color="grey", lw=0.8, ls="--")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Price of opacity of the optimal plans found", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_fraction_solved(runs: list[Run], path: Path, title: str) -> None:
+    """Fraction of a series' runs solved within t seconds, for t up to the limit (a cactus/performance profile)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    series = sorted({r.series for r in runs})
+    style = _series_style(series)
+    tmax = max((r.num("time_limit") or 0 for r in runs), default=60) or 60
+    for s in series:
+        rs = [r for r in runs if r.series == s]
+        times = sorted(r.num("wall_time") or 0 for r in rs if r.solved)
+        xs = [1e-2] + [max(t, 1e-2) for t in times] + [tmax]
+        ys = [0.0] + [(i + 1) / len(rs) for i in range(len(times))] + [len(times) / len(rs)]
+        ax.step(xs, ys, where="post", label=f"{s} ({len(times)}/{len(rs)})", color=style[s]["color"])
+    ax.set_xscale("log")
+    ax.set_xlim(1e-2, tmax * 1.05)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("fraction of runs solved within t")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------
+def render(runs: list[Run], out_dir: Path, plots: bool = True) -> str:
+    """The whole report as Markdown (also written to ``out_dir/report.md``), plots next to it."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    parts: list[str] = []
+    for suite in sorted({r["suite"] for r in runs}):
+        rs = [r for r in runs if r["suite"] == suite]
+        limits = sorted({r["time_limit"] for r in rs})
+        parts.append(f"## Suite `{suite}` ({len(rs)} runs, time limit {', '.join(limits)} s)\n")
+        counts = status_counts(rs)
+        all_status = sorted({k for v in counts.values() for k in v})
+        parts.append("### Status counts\n")
+        parts.append(_table(["series"] + all_status, [[s] + [str(counts[s].get(k, 0)) for k in all_status]
+                                                       for s in sorted(counts)]) + "\n")
+        largest = largest_solved(rs)
+        parts.append("### Largest instance solved within the limit\n")
+        parts.append("*largest*: largest size with every seed solved; *up to*: every size up to it solved; "
+                     "*global*: MILP proofs with no `max_period` bound.\n")
+        parts.append(_table(
+            ["family", "series", "largest size", "TS states", "up to", "first unsolved", "solved", "global",
+             "slowest solved [s]"],
+            [[d["family"], d["series"], _fmt(d["largest"]), _fmt(d["ts_states"]), _fmt(d["prefix"]),
+              f"{d['first_fail'][0]} ({d['first_fail'][1]})" if d["first_fail"] else "none",
+              f"{d['solved']}/{d['attempted']}", str(d["global"]) if d["series"].startswith("milp") else "–",
+              _fmt(d["max_solved_time"])] for d in largest]) + "\n")
+        tgt = target_table(largest)
+        if tgt:
+            parts.append("### MILP vs enumeration: size reach (issue 4's target is a ratio ≥ 10)\n")
+            parts.append("A `+` marks a method that solved every size tried (its reach is a lower bound).\n")
+            parts.append(_table(
+                ["family", "enumeration: TS states", "milp: TS states", "ratio", "≥ 10×?"],
+                [[t["family"], _fmt(t["enum_states"]) + ("+" if t["enum_censored"] else ""),
+                  _fmt(t["milp_states"]) + ("+" if t["milp_censored"] else ""), _fmt(t["ratio"]),
+                  ("yes" if t["ratio"] >= 10 else "no") if t["ratio"] is not None else "–"] for t in tgt]) + "\n")
+        ratios = time_ratios(rs)
+        if ratios:
+            parts.append("### Enumeration / MILP wall-time ratio where both solve\n")
+            parts.append("Above 1: the MILP is faster.\n")
+            rows = []
+            for fam, lst in sorted(ratios.items()):
+                rr = [x[5] for x in lst]
+                rows.append([fam, str(len(rr)), _fmt(statistics.median(rr)), _fmt(min(rr)), _fmt(max(rr)),
+                             _fmt(_geomean(rr))])
+            parts.append(_table(["family", "instances", "median", "min", "max", "geo-mean"], rows) + "\n")
+            detail = [[fam, str(x[0]), str(x[1]), _fmt(x[2]), _fmt(x[3]), _fmt(x[4]), _fmt(x[5])]
+                      for fam, lst in sorted(ratios.items()) for x in lst]
+            parts.append("<details><summary>per instance</summary>\n\n" + _table(
+                ["family", "size", "seed", "TS states", "enumeration [s]", "milp [s]", "ratio"], detail)
+                + "\n\n</details>\n")
+        if len({r["solver"] for r in rs if r["method"] == "milp"}) > 1:
+            rows, common = solver_table(rs)
+            parts.append("### MILP backends\n")
+            parts.append(f"Times are medians over the {len(common)} instances every backend solved"
+                         + (f" ({'; '.join(common)})" if common else "") + "; the ratio is the geometric mean of "
+                         "time / HiGHS time on those.\n")
+            parts.append(_table(["backend", "solved", "timeouts", "stopped (no proof)", "errors/crashes",
+                                 "median time [s]", "time / HiGHS"], rows) + "\n")
+        notes = disagreements(rs)
+        over = overshoot(rs)
+        parts.append("### Checks\n")
+        parts.append("Contradictions between answers or with a known optimum: "
+                     + ("none." if not notes else "\n\n" + "\n".join(f"- {n}" for n in notes)) + "\n")
+        parts.append("Runs that finished more than 10 % past their own time limit: "
+                     + ("none." if not over else f"{len(over)}\n\n" + "\n".join(f"- {n}" for n in over)) + "\n")
+        errs = [r for r in rs if r["status"] in FAILED]
+        if errs:
+            parts.append("Timeouts, crashes and errors:\n\n" + "\n".join(
+                f"- `{r['run_id']}`: {r['status']}: {r['error'][:160]}" for r in errs) + "\n")
+        if plots:
+            pic = f"{suite}_time_vs_size.png"
+            plot_time_vs_size(rs, out_dir / pic, f"suite {suite}: wall time vs TS states")
+            frac = f"{suite}_fraction_solved.png"
+            plot_fraction_solved(rs, out_dir / frac, f"suite {suite}: fraction of runs solved within t")
+            parts.append(f"![time vs size]({pic})\n\n![fraction solved]({frac})\n")
+            if any(r["status"] == "optimal" and r.num("price_of_opacity") for r in rs):
+                poa = f"{suite}_price_of_opacity.png"
+                plot_price_of_opacity(rs, out_dir / poa)
+                parts.append(f"![price of opacity]({poa})\n")
+    text = "# Benchmark report\n\n" + "\n".join(parts)
+    (out_dir / "report.md").write_text(text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__.split("\n\n")[0])
+    ap.add_argument("csv", nargs="+", help="results files from python -m benchmarks.run")
+    ap.add_argument("--out-dir", default="docs/benchmarks", help="where report.md and the PNGs go")
+    ap.add_argument("--no-plots", action="store_true", help="tables only (no matplotlib needed)")
+    args = ap.parse_args(argv)
+    runs = load(args.csv)
+    if not runs:
+        print("no runs in " + ", ".join(args.csv), file=sys.stderr)
+        return 1
+    render(runs, Path(args.out_dir), plots=not args.no_plots)
+    print(f"wrote {Path(args.out_dir) / 'report.md'}" + ("" if args.no_plots else " and plots"), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

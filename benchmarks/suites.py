@@ -1,0 +1,146 @@
+"""Benchmark suites: which instances × methods × solvers a sweep runs, and under which limits.
+
+A suite is a plain list of :class:`Task` objects, so that a sweep is
+reproducible from its name alone and a run id names one measurement for good
+(resumption keys on it).  Sizes grow within a *group* (same family, seed,
+method, solver); a group whose runs keep failing is closed early
+(``stop_after``), because every further size would only burn the time limit
+again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from milp_opacity.solve.backends import available_backends
+
+MILP_THREADS = 1
+"""One thread per MILP run: a sweep with two workers then uses the machine's two cores and no more."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run: an instance (family member) solved by one method (and MILP backend) under one time limit."""
+
+    suite: str
+    family: str
+    size: int
+    seed: int
+    method: str
+    solver: str | None = None  # the MILP backend; None for methods that have no backend choice
+    time_limit: float = 60.0
+    options: tuple[tuple[str, Any], ...] = ()  # extra solve() options, sorted, hashable
+    stop_after: int | None = None  # close the group after this many consecutive failures
+
+    @property
+    def run_id(self) -> str:
+        """Stable key of the measurement: everything that changes what is measured is in it."""
+        parts = [self.suite, self.family, f"n{self.size}", f"s{self.seed}", self.method, self.solver or "-",
+                 f"tl{self.time_limit:g}"]
+        if self.options:
+            parts.append(";".join(f"{k}={v!r}" for k, v in self.options))
+        return "/".join(parts)
+
+    @property
+    def group(self) -> tuple[str, str, int, str, str | None]:
+        """Runs that differ only in size: the unit of the early-stop rule."""
+        return (self.suite, self.family, self.seed, self.method, self.solver)
+
+    def solve_options(self) -> dict[str, Any]:
+        """Keyword arguments for :func:`milp_opacity.solve` (the time limit included where the method takes one)."""
+        opts: dict[str, Any] = dict(self.options)
+        if self.method in ("milp", "enumeration", "reference"):
+            opts.setdefault("time_limit", self.time_limit)
+        if self.method == "milp":
+            opts.setdefault("solver", self.solver or "highs")
+            opts.setdefault("threads", MILP_THREADS)
+        return opts
+
+
+def _opts(**kw: Any) -> tuple[tuple[str, Any], ...]:
+    return tuple(sorted(kw.items()))
+
+
+METHOD_OPTIONS: dict[str, tuple[tuple[str, Any], ...]] = {
+    # Enumeration without its cycle budget: it gets the whole time limit, as the MILP does.
+    "enumeration": _opts(max_cycles=None),
+}
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named sweep: ``build(time_limit)`` gives its tasks; ``time_limit`` is the default."""
+
+    name: str
+    description: str
+    time_limit: float
+    build: Callable[[float], list[Task]] = field(repr=False)
+
+    def tasks(self, time_limit: float | None = None) -> list[Task]:
+        return self.build(self.time_limit if time_limit is None else time_limit)
+
+
+def _sweep(suite: str, sizes: dict[str, Iterable[int]], seeds: Iterable[int], runs: Iterable[tuple[str, str | None]],
+           time_limit: float, stop_after: int | None) -> list[Task]:
+    """Tasks ordered smallest size first across all groups, so a partial sweep covers every family."""
+    tasks = [
+        Task(suite, fam, n, s, method, solver, time_limit, METHOD_OPTIONS.get(method, ()), stop_after)
+        for fam, ns in sizes.items() for n in ns for s in seeds for method, solver in runs
+    ]
+    rank = {fam: {n: i for i, n in enumerate(sorted(ns))} for fam, ns in ((f, list(v)) for f, v in sizes.items())}
+    return sorted(tasks, key=lambda t: (rank[t.family][t.size], t.family, t.seed, t.method, t.solver or ""))
+
+
+TINY_SIZES: dict[str, tuple[int, ...]] = {"case_chain": (0,), "random": (4,), "grid": (3,)}
+SCALING_SIZES: dict[str, tuple[int, ...]] = {
+    "grid": (3, 4, 5, 6, 8, 10, 12, 16),
+    "road": (5, 8, 12, 16, 24, 32, 48, 64),
+    "case_copies": (1, 2, 3, 4, 6, 8, 12, 16, 24, 32),
+    "case_chain": (1, 2, 4, 8, 16, 32, 64),
+}
+SOLVER_SIZES: dict[str, tuple[int, ...]] = {
+    "grid": (3, 4, 5),
+    "road": (5, 8, 12),
+    "case_copies": (1, 2, 4, 8),
+    "case_chain": (1, 4, 16),
+}
+
+
+def _tiny(tl: float) -> list[Task]:
+    runs = [("milp", "highs"), ("enumeration", None), ("reference", None), ("unconstrained", None)]
+    return _sweep("tiny", TINY_SIZES, (0,), runs, tl, None)
+
+
+def _scaling(tl: float) -> list[Task]:
+    return _sweep("scaling", SCALING_SIZES, (0,), [("milp", "highs"), ("enumeration", None)], tl, 2)
+
+
+def solver_backends() -> list[str]:
+    """The MILP backends the solvers suite compares: the free ones that are installed here."""
+    have = available_backends()
+    return [b for b in ("highs", "cbc", "glpk", "scip") if b in have]
+
+
+def _solvers(tl: float) -> list[Task]:
+    return _sweep("solvers", SOLVER_SIZES, (0,), [("milp", b) for b in solver_backends()], tl, 2)
+
+
+SUITES: dict[str, Suite] = {
+    "tiny": Suite("tiny", "three tiny known-optimum instances x milp/enumeration/reference/unconstrained (CI, < 1 min)",
+                  10.0, _tiny),
+    "scaling": Suite("scaling", "growing sizes per family, milp (HiGHS) vs enumeration", 60.0, _scaling),
+    "solvers": Suite("solvers", "milp with every installed free backend (highs/cbc/glpk/scip) on the same instances",
+                     60.0, _solvers),
+}
+
+
+def get_suite(name: str) -> Suite:
+    if name not in SUITES:
+        raise KeyError(f"unknown suite {name!r}; suites: {', '.join(SUITES)}")
+    return SUITES[name]
+
+
+def with_time_limit(tasks: list[Task], time_limit: float) -> list[Task]:
+    return [replace(t, time_limit=time_limit) for t in tasks]
