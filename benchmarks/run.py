@@ -75,11 +75,14 @@ def execute(task: Task, send: Callable[[dict[str, Any]], None]) -> dict[str, Any
     after the solve, from the solver's own cached product, so that building
     them here never shortens the solver's measured time.
     """
+    import logging
+
     import milp_opacity as mo
     from milp_opacity.buchi.translate import buchi
     from milp_opacity.product.product import build_product
     from milp_opacity.ts.families import family, known_optimum
 
+    logging.getLogger("pyomo").setLevel(logging.ERROR)  # e.g. "Loading a SolverResults object with an 'aborted' status"
     inst = family(task.family, task.size, task.seed)
     known = known_optimum(task.family, task.size)
     info: dict[str, Any] = {
