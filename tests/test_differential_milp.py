@@ -56,3 +56,9 @@ def test_milp_matches_reference_fast(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(1000, 1200))
 def test_milp_matches_reference_200(seed: int) -> None:
     check(seed, 4 + seed % 2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(1000, 1200, 3))
+def test_milp_matches_reference_5_states(seed: int) -> None:
+    check(seed, 5)

@@ -21,6 +21,7 @@ import pyomo.environ as pyo
 
 from milp_opacity.certify.checker import certify
 from milp_opacity.decode.euler import euler_trail, find_circuit
+from milp_opacity.decode.prefix import cheapest_prefix
 from milp_opacity.errors import OptionError, UnsupportedError
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
@@ -141,6 +142,7 @@ def solve_milp(
     written = False
     stop = False
     proven_level = 0
+    prev_level: int | None = None
     for plevel in _period_levels(int(j_star), pmax):
         # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
         #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
@@ -192,7 +194,12 @@ def solve_milp(
                     termination, stop = _termination(outcome), True
                     break
                 best_j = int(incumbent.J_rho) if incumbent is not None else None
-                hi = min(gap_cap, plevel, best_j - 1 if best_j is not None else gap_cap)
+                # a plan found at this level (e.g. rho = xi just now) may still lose on P or the
+                # prefix to another rho with the same J: search J <= best there; at later levels
+                # only a strictly smaller J can win (same J with P <= an earlier level was seen)
+                fresh = incumbent is not None and incumbent.period <= plevel and \
+                    (prev_level is None or incumbent.period > prev_level)
+                hi = min(gap_cap, plevel, (best_j if fresh else best_j - 1) if best_j is not None else gap_cap)
                 tasks.extend(_gap_levels(int(j_star), hi))
                 continue
             if outcome == "infeasible":
@@ -205,6 +212,7 @@ def solve_milp(
         del outcome_decoy
         if not stop:
             proven_level = plevel  # every plan with P <= plevel has been accounted for
+        prev_level = plevel
         if stop or (incumbent is not None and incumbent.J_rho == j_star):
             break
     # On a stop, the claim shrinks to the last period level that was completed (reported in bounds).
@@ -215,6 +223,8 @@ def solve_milp(
         status = Status.OPTIMAL
     else:
         status = Status.FEASIBLE
+    if incumbent is not None:
+        incumbent = _polish_prefix(instance, prod, incumbent, st)
     result.plan = incumbent
     result.status, result.termination = status, termination
     if incumbent is not None:
@@ -246,6 +256,20 @@ def solve_milp(
     result.log = "\n".join(st.log)
     result.wall_time = time.perf_counter() - t_start
     return result
+
+
+def _polish_prefix(inst: Instance, prod: Product, plan: Plan, st: _State) -> Plan:
+    """Keep the loops, replace rho's prefix by the cheapest one with the same observations (if cheaper)."""
+    assert plan.xi is not None and plan.gamma is not None
+    obs = plan.observation if isinstance(plan.observation, frozenset) else frozenset()
+    found = cheapest_prefix(prod, plan.rho.loop, obs)
+    if found is None:
+        return plan
+    better = build_plan(inst, found[0], plan.xi, plan.gamma)
+    if _key(better) < _key(plan) and certify(inst, better).ok:
+        st.log.append(f"prefix polished: cost {plan.prefix_cost} -> {better.prefix_cost}")
+        return better
+    return plan
 
 
 def _key(plan: Plan) -> tuple[float, int, int]:

@@ -1,0 +1,90 @@
+"""Cheapest prefix for a fixed loop: the third tie-break (prefix cost) made exact for that loop.
+
+The MILP prices its prefix on the product, where the prefix may have to run
+into the periodic part until the automaton settles; the run's own prefix cost
+(SPEC §4) is that of its canonical lasso.  Given the loop ``z`` and the
+observed set ``E``, a Dijkstra search over (product state, observations so far)
+finds the cheapest TS prefix ``u`` from ``q0`` to some rotation of ``z`` such that
+``u·z^ω`` is accepted and shows exactly ``E``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Sequence
+
+import networkx as nx
+
+from milp_opacity.product.product import Product
+from milp_opacity.runs.lasso import Lasso
+
+
+def _accepting_from(prod: Product, start: int, loop: Sequence[str]) -> bool:
+    """Does the product, from ``start`` (at ``loop[0]``), have an accepting run along ``loop^ω``?"""
+    n = len(loop)
+    g = nx.DiGraph()
+    seen = {(0, start)}
+    todo = [(0, start)]
+    while todo:
+        i, v = todo.pop()
+        j = (i + 1) % n
+        for u in prod.succ[v]:
+            if prod.ts_state(u) == loop[j]:
+                g.add_edge((i, v), (j, u))
+                if (j, u) not in seen:
+                    seen.add((j, u))
+                    todo.append((j, u))
+    for comp in nx.strongly_connected_components(g):
+        if len(comp) == 1:
+            (x,) = comp
+            if not g.has_edge(x, x):
+                continue
+        if any(v in prod.accepting for _, v in comp):
+            return True
+    return False
+
+
+def cheapest_prefix(prod: Product, loop: Sequence[str], observed: frozenset[str]) -> tuple[Lasso, int] | None:
+    """The cheapest lasso ``u · rot(loop)^ω`` accepted by ``prod``'s automaton whose run shows exactly ``observed``."""
+    inst = prod.instance
+    loop_obs = frozenset().union(*(inst.observed(q) for q in loop))
+    if not loop_obs <= observed:
+        return None
+    n = len(loop)
+    rotations: dict[str, list[int]] = {}
+    for r in range(n):
+        rotations.setdefault(loop[r], []).append(r)
+    ok_cache: dict[tuple[int, int], bool] = {}
+
+    def target(v: int) -> int | None:
+        for r in rotations.get(prod.ts_state(v), []):
+            key = (v, r)
+            if key not in ok_cache:
+                ok_cache[key] = _accepting_from(prod, v, list(loop[r:]) + list(loop[:r]))
+            if ok_cache[key]:
+                return r
+        return None
+
+    tie = itertools.count()
+    heap: list[tuple[int, int, int, frozenset[str], tuple[int, ...]]] = []
+    for v in prod.initial:
+        obs = inst.observed(prod.ts_state(v))
+        if obs <= observed:
+            heapq.heappush(heap, (0, next(tie), v, obs, (v,)))
+    done: set[tuple[int, frozenset[str]]] = set()
+    while heap:
+        cost, _, v, obs, path = heapq.heappop(heap)
+        if (v, obs) in done:
+            continue
+        done.add((v, obs))
+        if obs | loop_obs == observed:
+            r = target(v)
+            if r is not None:
+                prefix = [prod.ts_state(x) for x in path[:-1]]
+                return Lasso(prefix, list(loop[r:]) + list(loop[:r])), cost
+        for u in prod.succ[v]:
+            o2 = obs | inst.observed(prod.ts_state(u))
+            if o2 <= observed and (u, o2) not in done:
+                heapq.heappush(heap, (cost + prod.weight(v, u), next(tie), u, o2, path + (u,)))
+    return None
