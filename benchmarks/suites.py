@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from milp_opacity.solve.backends import available_backends
+from milp_opacity.solvers.backends import available_backends
 
 MILP_THREADS = 1
 """One thread per MILP run: a sweep with two workers then uses the machine's two cores and no more."""

@@ -3,7 +3,7 @@
 Pipeline: TS (:mod:`milp_opacity.ts`) → Büchi (:mod:`milp_opacity.buchi`) →
 product (:mod:`milp_opacity.product`) → synthesizer
 (:mod:`milp_opacity.synthesizer`) → formulation
-(:mod:`milp_opacity.formulation`) → solve (:mod:`milp_opacity.solve`) →
+(:mod:`milp_opacity.formulation`) → solve (:mod:`milp_opacity.solvers`) →
 decode (:mod:`milp_opacity.decode`) → certify (:mod:`milp_opacity.certify`).
 """
 
@@ -20,8 +20,8 @@ from milp_opacity.errors import (
     UnsupportedError,
 )
 from milp_opacity.runs.lasso import Lasso
-from milp_opacity.solve.registry import METHODS, available_methods, method_options, solve
-from milp_opacity.solve.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.registry import METHODS, available_methods, method_options, solve
+from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 from milp_opacity.ts.io import load_instance, save_instance
 

@@ -142,7 +142,7 @@ def _parse_option(text: str) -> tuple[str, Any]:
 
 def _load_plan(path: str) -> Any:
     """A Plan from a plan file or from a saved Result (its "plan" key), with one-line errors."""
-    from milp_opacity.solve.result import Plan
+    from milp_opacity.solvers.result import Plan
 
     p = Path(path)
     if not p.exists():
@@ -163,8 +163,8 @@ def _load_plan(path: str) -> Any:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from milp_opacity.solve.registry import method_options, solve
-    from milp_opacity.solve.result import Status
+    from milp_opacity.solvers.registry import method_options, solve
+    from milp_opacity.solvers.result import Status
     from milp_opacity.ts.io import load_instance
 
     out = _check_out_path(args.out, [args.file])
@@ -328,7 +328,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
-    from milp_opacity.solve import registry
+    from milp_opacity.solvers import registry
 
     rows = []
     for name in registry.METHODS:
@@ -361,7 +361,7 @@ def cmd_methods(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from milp_opacity import __version__
-    from milp_opacity.solve.registry import DEFAULT_METHOD
+    from milp_opacity.solvers.registry import DEFAULT_METHOD
 
     parser = argparse.ArgumentParser(
         prog=PROG,

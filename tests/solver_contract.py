@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import milp_opacity as mo
-from milp_opacity.solve.result import Status
+from milp_opacity.solvers.result import Status
 
 
 class SolverContract:

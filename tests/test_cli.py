@@ -22,9 +22,9 @@ import milp_opacity as mo
 from milp_opacity.cli import main
 from milp_opacity.product.product import build_product
 from milp_opacity.runs.lasso import Lasso
-from milp_opacity.solve import registry
-from milp_opacity.solve.plan_builder import build_plan
-from milp_opacity.solve.result import Result, Status, Termination
+from milp_opacity.solvers import registry
+from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.result import Result, Status, Termination
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = str(ROOT / "models" / "case_study.yaml")

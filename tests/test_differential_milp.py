@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 
 import milp_opacity as mo
-from milp_opacity.solve.plan_builder import plan_key
+from milp_opacity.solvers.plan_builder import plan_key
 from milp_opacity.ts.generators import random_instance
 
 L = 8

@@ -6,7 +6,7 @@ import pytest
 
 import milp_opacity as mo
 from milp_opacity.runs.lasso import Lasso, rotations_equal
-from milp_opacity.solve.plan_builder import plan_key
+from milp_opacity.solvers.plan_builder import plan_key
 from milp_opacity.ts.generators import random_instance
 
 REF_BOUNDS = {"max_prefix_steps": 4, "max_loop_steps": 8}
@@ -118,7 +118,7 @@ def test_infeasible_ratio_filter() -> None:
 
 def test_every_returned_plan_is_certified_without_the_registry(case_study: mo.Instance) -> None:
     """solve_enumeration itself certifies (the registry checks again): call it directly."""
-    from milp_opacity.solve.enumeration import solve_enumeration
+    from milp_opacity.solvers.enumeration import solve_enumeration
 
     r = solve_enumeration(case_study)
     assert r.plan is not None and mo.certify(case_study, r.plan).ok

@@ -6,9 +6,9 @@ import pytest
 
 import milp_opacity as mo
 from milp_opacity.certify.checker import Certificate, Failure
-from milp_opacity.solve import milp as milp_mod
-from milp_opacity.solve.backends import backend_available
-from milp_opacity.solve.result import Status
+from milp_opacity.solvers import milp as milp_mod
+from milp_opacity.solvers.backends import backend_available
+from milp_opacity.solvers.result import Status
 from tests.solver_contract import SolverContract
 
 

@@ -7,8 +7,8 @@ import pytest
 import milp_opacity as mo
 from milp_opacity.runs.lasso import Lasso, canonical, rotations_equal
 from milp_opacity.runs.semantics import ObsWord
-from milp_opacity.solve.plan_builder import build_plan
-from milp_opacity.solve.reference import enumerate_runs, solve_reference
+from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.reference import enumerate_runs, solve_reference
 
 
 def test_case_study_matches_spec(case_study: mo.Instance) -> None:
@@ -108,7 +108,7 @@ def test_time_limit_reports_unknown(case_study: mo.Instance) -> None:
 
 def test_time_limit_bound_is_valid(case_study: mo.Instance, monkeypatch: pytest.MonkeyPatch) -> None:
     """With a clock that ticks once per call, stop at every point of the search: a bound never exceeds 4."""
-    from milp_opacity.solve import reference
+    from milp_opacity.solvers import reference
 
     seen = set()
     for limit in range(1, 40):

@@ -29,7 +29,7 @@ from milp_opacity.runs.semantics import (
     satisfies,
     surveillance_cost,
 )
-from milp_opacity.solve.plan_builder import build_plan
+from milp_opacity.solvers.plan_builder import build_plan
 
 G, U, R = frozenset({"gather"}), frozenset({"upload"}), frozenset({"recharge"})
 RHO = Lasso([], ["q0", "q2", "q1", "q0", "q1", "q0", "q1"])  # the paper's answer (SPEC §5)

@@ -63,7 +63,7 @@ def test_prefix_part_of_the_mission() -> None:
 
 
 def test_verbose(case_study: mo.Instance, capsys) -> None:
-    from milp_opacity.solve.unconstrained import solve_unconstrained
+    from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     solve_unconstrained(case_study, verbose=True)
     assert "J* = 4" in capsys.readouterr().out

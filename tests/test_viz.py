@@ -24,7 +24,7 @@ from milp_opacity import viz  # noqa: E402
 from milp_opacity.buchi.translate import buchi  # noqa: E402
 from milp_opacity.product.product import build_product  # noqa: E402
 from milp_opacity.runs.semantics import gaps, period, surveillance_cost  # noqa: E402
-from milp_opacity.solve.plan_builder import build_plan  # noqa: E402
+from milp_opacity.solvers.plan_builder import build_plan  # noqa: E402
 from milp_opacity.synthesizer.bipartite import build_synthesizer  # noqa: E402
 from milp_opacity.ts.generators import grid_instance, random_instance  # noqa: E402
 from milp_opacity.viz import dot as vdot  # noqa: E402

@@ -19,7 +19,7 @@ from milp_opacity.runs.semantics import (
     structural_problems,
     surveillance_cost,
 )
-from milp_opacity.solve.result import Plan
+from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
 
 CONDITIONS = {

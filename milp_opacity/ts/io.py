@@ -81,6 +81,6 @@ def save_instance(instance: Instance, path: str | Path) -> None:
         text = json.dumps(d, indent=2) + "\n"
     else:
         text = yaml.safe_dump(d, sort_keys=False, default_flow_style=None)
-    from milp_opacity.solve.result import _atomic_write
+    from milp_opacity.solvers.result import _atomic_write
 
     _atomic_write(p, text)

@@ -16,7 +16,7 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-from milp_opacity.solve.result import Plan
+from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
 from milp_opacity.viz.draw import NODE_COLORS, RUN_STYLES, _node_kind
 

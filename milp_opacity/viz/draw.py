@@ -29,7 +29,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Ellipse, FancyArrowPatch, FancyBboxPatch, Patch, Rectangle
 
 from milp_opacity.runs.lasso import Lasso
-from milp_opacity.solve.result import Plan
+from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
 
 Pos = dict[str, tuple[float, float]]

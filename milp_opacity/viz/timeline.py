@@ -25,7 +25,7 @@ from matplotlib.figure import Figure
 
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import loop_weight, observation, period
-from milp_opacity.solve.result import Plan
+from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
 from milp_opacity.viz.draw import NODE_COLORS, RUN_STYLES
 

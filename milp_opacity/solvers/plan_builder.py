@@ -6,7 +6,7 @@ import math
 
 from milp_opacity.runs.lasso import Lasso, canonical
 from milp_opacity.runs.semantics import observation, period, run_prefix_cost, surveillance_cost
-from milp_opacity.solve.result import Plan
+from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
 
 

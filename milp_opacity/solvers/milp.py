@@ -34,9 +34,9 @@ from milp_opacity.formulation.milp_model import (
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import surveillance_cost
-from milp_opacity.solve.backends import make_solver, run_solver
-from milp_opacity.solve.plan_builder import build_plan
-from milp_opacity.solve.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.backends import make_solver, run_solver
+from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -116,7 +116,7 @@ def solve_milp(
         raise OptionError(f"max_iterations must be >= 1, got {max_iterations!r}")
     opt = make_solver(solver, time_limit=time_limit, mip_gap=mip_gap, threads=threads, verbose=verbose)
 
-    from milp_opacity.solve.unconstrained import solve_unconstrained
+    from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     base = solve_unconstrained(instance)
     j_star = base.objective

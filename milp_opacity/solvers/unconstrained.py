@@ -36,8 +36,8 @@ import networkx as nx
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso, canonical, primitive_root_length
 from milp_opacity.runs.semantics import period
-from milp_opacity.solve.plan_builder import build_plan
-from milp_opacity.solve.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 
 METHOD = "unconstrained"

@@ -29,8 +29,8 @@ from milp_opacity.errors import OptionError
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso, primitive_root_length
 from milp_opacity.runs.semantics import ObsWord, loop_weight, observed_word, surveillance_cost
-from milp_opacity.solve.plan_builder import build_plan, plan_key
-from milp_opacity.solve.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.plan_builder import build_plan, plan_key
+from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.synthesizer.bipartite import build_synthesizer
 from milp_opacity.ts.instance import Instance
 

@@ -13,14 +13,14 @@ from collections.abc import Callable
 from typing import Any
 
 from milp_opacity.errors import OpacityError, OptionError, UnknownMethodError
-from milp_opacity.solve.result import Result, Status, Termination
+from milp_opacity.solvers.result import Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 
 METHODS: dict[str, str] = {
-    "milp": "milp_opacity.solve.milp:solve_milp",
-    "reference": "milp_opacity.solve.reference:solve_reference",
-    "enumeration": "milp_opacity.solve.enumeration:solve_enumeration",
-    "unconstrained": "milp_opacity.solve.unconstrained:solve_unconstrained",
+    "milp": "milp_opacity.solvers.milp:solve_milp",
+    "reference": "milp_opacity.solvers.reference:solve_reference",
+    "enumeration": "milp_opacity.solvers.enumeration:solve_enumeration",
+    "unconstrained": "milp_opacity.solvers.unconstrained:solve_unconstrained",
 }
 DEFAULT_METHOD = "milp"
 

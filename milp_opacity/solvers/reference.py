@@ -39,8 +39,8 @@ from milp_opacity.runs.semantics import (
     prefix_cost,
     surveillance_cost,
 )
-from milp_opacity.solve.plan_builder import build_plan
-from milp_opacity.solve.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 
 METHOD = "reference"
