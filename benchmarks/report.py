@@ -2,9 +2,12 @@
 
     python -m benchmarks.report results.csv [more.csv ...] --out-dir docs/benchmarks/
 
-"Solved" means a proof (status ``optimal`` or ``infeasible``) within the
-run's time limit by the run's own wall clock; a run that finishes after its
-limit, times out, crashes or is skipped is not solved.  Enumeration's
+"Solved" means a completed proof (status ``optimal`` or ``infeasible``,
+termination ``completed``) within the run's time limit by the run's own wall
+clock; a run that finishes after its limit, makes a partial claim when its
+clock runs out, times out, crashes or is skipped is not solved, and neither is
+an ``infeasible`` answer refuted by a certified plan from another run on the
+same instance (enumeration is incomplete and can miss plans).  Enumeration's
 ``optimal`` is "best among what Algorithm 1 explores" and the MILP's may hold
 within ``max_period`` (the ``bounds`` column): the tables count both as
 finished, and say how many MILP claims were global.
@@ -29,9 +32,13 @@ FAILED = ("timeout", "crashed", "error")
 
 @dataclass(frozen=True)
 class Run:
-    """One CSV row, typed for what the report needs."""
+    """One CSV row, typed for what the report needs.
+
+    ``refuted``: an ``infeasible`` answer while another run found a certified plan for the same instance.
+    """
 
     raw: dict[str, str]
+    refuted: bool = False
 
     def __getitem__(self, key: str) -> str:
         return self.raw.get(key, "")
@@ -63,8 +70,10 @@ class Run:
 
     @property
     def solved(self) -> bool:
+        """A completed proof within the limit (a partial claim made when the clock ran out does not count)."""
         wall, limit = self.num("wall_time"), self.num("time_limit")
-        return self["status"] in PROVEN and wall is not None and (limit is None or wall <= limit)
+        return (self["status"] in PROVEN and not self.refuted and self["termination"] in ("completed", "")
+                and wall is not None and (limit is None or wall <= limit))
 
     @property
     def global_claim(self) -> bool:
@@ -72,13 +81,22 @@ class Run:
 
 
 def load(paths: Iterable[str | Path]) -> list[Run]:
-    rows: dict[str, Run] = {}
+    """Rows of the CSVs (a later file wins for a repeated run id), with refuted infeasibility claims marked."""
+    rows: dict[str, dict[str, str]] = {}
     for p in paths:
         with Path(p).open(newline="") as fh:
             for r in csv.DictReader(fh):
                 if r.get("run_id"):
-                    rows[r["run_id"]] = Run(r)  # a later file wins for a repeated run id
-    return list(rows.values())
+                    rows[r["run_id"]] = r
+    with_plan = {(r["family"], r["size"], r["seed"]) for r in rows.values()
+                 if r["status"] in ("optimal", "feasible") and r.get("objective") not in ("", None)}
+
+    def refuted(r: dict[str, str]) -> bool:
+        # A MILP claim bounded by max_period is not refuted by a plan whose period the CSV does not record.
+        bounded = r["method"] == "milp" and "max_period" in (r.get("bounds") or "")
+        return r["status"] == "infeasible" and not bounded and (r["family"], r["size"], r["seed"]) in with_plan
+
+    return [Run(r, refuted=refuted(r)) for r in rows.values()]
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -134,7 +152,13 @@ def largest_solved(runs: list[Run]) -> list[dict[str, Any]]:
                 prefix = n if first_fail is None else prefix
             elif first_fail is None:
                 bad = next(r for r in by_size[n] if not r.solved)
-                why = bad["status"] if bad["status"] not in PROVEN else f"{bad['status']} after {_fmt(bad.num('wall_time'))} s"
+                why = bad["status"]
+                if bad.refuted:
+                    why += ", refuted"
+                elif bad["status"] in PROVEN and bad["termination"] not in ("completed", ""):
+                    why += f", {bad['termination']}"
+                elif bad["status"] in PROVEN:
+                    why += f" after {_fmt(bad.num('wall_time'))} s"
                 first_fail = (n, why)
         seeds = {int(r["seed"]) for r in rs}
         ts_at = max((states[(fam, largest, s)] for s in seeds if (fam, largest, s) in states), default=None)
@@ -147,31 +171,40 @@ def largest_solved(runs: list[Run]) -> list[dict[str, Any]]:
     return out
 
 
-def target_table(largest: list[dict[str, Any]], milp: str = "milp (highs)") -> list[dict[str, Any]]:
-    """Issue 4's measure: TS states of the largest MILP-solved instance over the largest enumeration-solved one."""
-    by = {(d["family"], d["series"]): d for d in largest}
+def target_table(runs: list[Run], milp: str = "milp (highs)") -> list[dict[str, Any]]:
+    """Issue 4's measure, per family and seed: TS states of the largest instance each side solves, and their ratio.
+
+    ``*_censored`` marks a side that solved every size it tried (its reach is a lower bound).
+    """
+    cells: dict[tuple[str, int, str], list[Run]] = defaultdict(list)
+    for r in runs:
+        if r.series in ("enumeration", milp):
+            cells[(r["family"], int(r["seed"]), r.series)].append(r)
     out = []
-    for fam in sorted({d["family"] for d in largest}):
-        e, m = by.get((fam, "enumeration")), by.get((fam, milp))
-        if e is None or m is None:
+    for fam, seed in sorted({(f, s) for f, s, _ in cells}):
+        e, m = cells.get((fam, seed, "enumeration")), cells.get((fam, seed, milp))
+        if not e or not m:
             continue
-        es, ms = e["ts_states"], m["ts_states"]
-        ratio = (ms / es) if es and ms else None
-        out.append({"family": fam, "enum_states": es, "milp_states": ms, "ratio": ratio,
-                    "enum_censored": e["largest"] is not None and e["first_fail"] is None,
-                    "milp_censored": m["largest"] is not None and m["first_fail"] is None})
+
+        def reach(rs: list[Run]) -> tuple[int | None, bool]:
+            sizes = [int(r.num("ts_states") or 0) for r in rs if r.solved]
+            return (max(sizes) if sizes else None), all(r.solved for r in rs)
+
+        (es, ec), (ms, mc) = reach(e), reach(m)
+        out.append({"family": fam, "seed": seed, "enum_states": es, "milp_states": ms,
+                    "ratio": (ms / es) if es and ms else None, "enum_censored": ec, "milp_censored": mc})
     return out
 
 
 def time_ratios(runs: list[Run], num: str = "enumeration", den: str = "milp (highs)") -> dict[str, list[tuple[Any, ...]]]:
-    """Per family: (size, seed, ts_states, t_num, t_den, ratio) on instances both series solve."""
+    """Per family: (size, seed, ts_states, t_num, t_den, ratio) on instances both series solve with the same answer."""
     idx: dict[tuple[str, tuple[str, int, int]], Run] = {(r.series, r.instance_key): r for r in runs}
     out: dict[str, list[tuple[Any, ...]]] = defaultdict(list)
     for (series, key), r in sorted(idx.items()):
         if series != num or not r.solved:
             continue
         d = idx.get((den, key))
-        if d is None or not d.solved:
+        if d is None or not d.solved or (d["status"], d.num("objective")) != (r["status"], r.num("objective")):
             continue
         tn, td = r.num("wall_time"), d.num("wall_time")
         if tn is None or td is None or td <= 0:
@@ -206,7 +239,9 @@ def disagreements(runs: list[Run]) -> list[str]:
             if plans:
                 p = min(plans, key=lambda r: r.num("objective") or 0)
                 extra = (" (enumeration is incomplete: a missed solution, not a contradiction)"
-                         if i["method"] == "enumeration" else f" (claimed within {i['bounds'] or 'no bounds'})")
+                         if i["method"] == "enumeration" else
+                         f" (the claim is bounded by {i['bounds']}: a contradiction only if that plan's period is "
+                         "within the bound)" if i.refuted is False and i["bounds"] else " (a contradiction)")
                 notes.append(f"{key}: {i.series} says infeasible but {p.series} found J={p['objective']}{extra}")
     return notes
 
@@ -216,7 +251,7 @@ def status_counts(runs: list[Run]) -> dict[str, dict[str, int]]:
     for r in runs:
         out[r.series][r["status"] or "?"] += 1
         if r["status"] in PROVEN and not r.solved:
-            out[r.series]["over the limit"] += 1
+            out[r.series]["(not counted as solved)"] += 1
     return {k: dict(v) for k, v in out.items()}
 
 
@@ -267,6 +302,21 @@ def _plt() -> Any:
     return plt
 
 
+def _log_x(ax: Any) -> None:
+    """Log x axis with plain numbers (TS states), no 3×10¹ minor labels."""
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
+def _null_formatter() -> Any:
+    from matplotlib.ticker import NullFormatter
+
+    return NullFormatter()
+
+
 def _series_style(series: list[str]) -> dict[str, dict[str, Any]]:
     markers = "osD^vP*X"
     return {s: {"marker": markers[i % len(markers)], "color": f"C{i}"} for i, s in enumerate(sorted(series))}
@@ -283,22 +333,24 @@ def plot_time_vs_size(runs: list[Run], path: Path, title: str) -> None:
     for ax, fam in zip(axes.flat, fams):
         rs = [r for r in runs if r["family"] == fam and r["status"] != "skipped"]
         for s in sorted({r.series for r in rs}):
-            pts = sorted((r.num("ts_states") or 0, r.num("wall_time") or 0, r.solved) for r in rs if r.series == s)
-            if not pts:
-                continue
             st = style[s]
-            ax.plot([p[0] for p in pts], [max(p[1], 1e-3) for p in pts], color=st["color"], alpha=0.5)
-            ok = [p for p in pts if p[2]]
-            bad = [p for p in pts if not p[2]]
-            ax.scatter([p[0] for p in ok], [max(p[1], 1e-3) for p in ok], label=s, **st)
-            if bad:
-                ax.scatter([p[0] for p in bad], [max(p[1], 1e-3) for p in bad], facecolors="none",
-                           edgecolors=st["color"], marker=st["marker"])
+            for k, seed in enumerate(sorted({r["seed"] for r in rs if r.series == s})):  # one line per seed
+                pts = sorted((r.num("ts_states") or 0, r.num("wall_time") or 0, r.solved) for r in rs
+                             if r.series == s and r["seed"] == seed)
+                ax.plot([p[0] for p in pts], [max(p[1], 1e-3) for p in pts], color=st["color"], alpha=0.5,
+                        ls=("-", "--", ":", "-.")[k % 4])
+                ok = [p for p in pts if p[2]]
+                bad = [p for p in pts if not p[2]]
+                ax.scatter([p[0] for p in ok], [max(p[1], 1e-3) for p in ok], label=s if k == 0 else None, **st)
+                if bad:
+                    ax.scatter([p[0] for p in bad], [max(p[1], 1e-3) for p in bad], facecolors="none",
+                               edgecolors=st["color"], marker=st["marker"])
         limits = {r.num("time_limit") for r in rs if r.num("time_limit")}
         for lim in limits:
-            ax.axhline(lim, color="grey", ls="--", lw=0.8)
-        ax.set_xscale("log")
+            ax.axhline(lim, color="grey", ls="-", lw=0.8)
+        _log_x(ax)
         ax.set_yscale("log")
+        ax.yaxis.set_minor_formatter(_null_formatter())
         ax.set_title(fam)
         ax.set_xlabel("TS states")
         ax.set_ylabel("wall time [s]")
@@ -306,35 +358,33 @@ def plot_time_vs_size(runs: list[Run], path: Path, title: str) -> None:
         ax.legend(fontsize=8)
     for ax in list(axes.flat)[len(fams):]:
         ax.axis("off")
-    fig.suptitle(title + " (filled: solved within the limit; hollow: not solved; dashed: time limit)", fontsize=10)
+    fig.suptitle(title + "\nfilled: solved within the limit; hollow: not solved; one line per seed; grey: time limit",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def plot_price_of_opacity(runs: list[Run], path: Path) -> None:
-    """Price of opacity J_ρ/J* of the proven optima vs TS states, per family (MILP answers first)."""
+    """Price of opacity J_ρ/J* of the MILP-proven optima vs TS states, per family."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     fams = sorted({r["family"] for r in runs})
     best: dict[tuple[str, int, int], Run] = {}
-    for r in runs:  # one point per instance: prefer the MILP's proven optimum, else enumeration's
-        if r["status"] != "optimal" or r.num("price_of_opacity") is None:
-            continue
-        cur = best.get(r.instance_key)
-        if cur is None or (r["method"] == "milp" and cur["method"] != "milp"):
-            best[r.instance_key] = r
+    for r in runs:  # one point per instance, from a MILP proof (enumeration's "optimal" is not a proof)
+        if r["method"] == "milp" and r.solved and r["status"] == "optimal" and r.num("price_of_opacity"):
+            best.setdefault(r.instance_key, r)
     for i, fam in enumerate(fams):
         pts = sorted((r.num("ts_states") or 0, r.num("price_of_opacity") or 0) for k, r in best.items() if k[0] == fam)
         if pts:
             ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="osD^v"[i % 5], label=fam, color=f"C{i}")
-    ax.set_xscale("log")
+    _log_x(ax)
     ax.set_xlabel("TS states")
     ax.set_ylabel("price of opacity J_ρ / J*")
     ax.axhline(1, color="grey", lw=0.8, ls="--")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Price of opacity of the optimal plans found", fontsize=10)
+    ax.set_title("Price of opacity of the optima the MILP proved (global or within max_period)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -376,7 +426,7 @@ def render(runs: list[Run], out_dir: Path, plots: bool = True) -> str:
         limits = sorted({r["time_limit"] for r in rs})
         parts.append(f"## Suite `{suite}` ({len(rs)} runs, time limit {', '.join(limits)} s)\n")
         counts = status_counts(rs)
-        all_status = sorted({k for v in counts.values() for k in v})
+        all_status = sorted({k for v in counts.values() for k in v}, key=lambda k: (k.startswith("("), k))
         parts.append("### Status counts\n")
         parts.append(_table(["series"] + all_status, [[s] + [str(counts[s].get(k, 0)) for k in all_status]
                                                        for s in sorted(counts)]) + "\n")
@@ -391,13 +441,14 @@ def render(runs: list[Run], out_dir: Path, plots: bool = True) -> str:
               f"{d['first_fail'][0]} ({d['first_fail'][1]})" if d["first_fail"] else "none",
               f"{d['solved']}/{d['attempted']}", str(d["global"]) if d["series"].startswith("milp") else "–",
               _fmt(d["max_solved_time"])] for d in largest]) + "\n")
-        tgt = target_table(largest)
+        tgt = target_table(rs)
         if tgt:
             parts.append("### MILP vs enumeration: size reach (issue 4's target is a ratio ≥ 10)\n")
-            parts.append("A `+` marks a method that solved every size tried (its reach is a lower bound).\n")
+            parts.append("TS states of the largest instance each method solves within the limit, per family and "
+                         "seed. A `+` marks a method that solved every size tried (its reach is a lower bound).\n")
             parts.append(_table(
-                ["family", "enumeration: TS states", "milp: TS states", "ratio", "≥ 10×?"],
-                [[t["family"], _fmt(t["enum_states"]) + ("+" if t["enum_censored"] else ""),
+                ["family", "seed", "enumeration: TS states", "milp: TS states", "ratio", "≥ 10×?"],
+                [[t["family"], str(t["seed"]), _fmt(t["enum_states"]) + ("+" if t["enum_censored"] else ""),
                   _fmt(t["milp_states"]) + ("+" if t["milp_censored"] else ""), _fmt(t["ratio"]),
                   ("yes" if t["ratio"] >= 10 else "no") if t["ratio"] is not None else "–"] for t in tgt]) + "\n")
         ratios = time_ratios(rs)
@@ -440,7 +491,7 @@ def render(runs: list[Run], out_dir: Path, plots: bool = True) -> str:
             frac = f"{suite}_fraction_solved.png"
             plot_fraction_solved(rs, out_dir / frac, f"suite {suite}: fraction of runs solved within t")
             parts.append(f"![time vs size]({pic})\n\n![fraction solved]({frac})\n")
-            if any(r["status"] == "optimal" and r.num("price_of_opacity") for r in rs):
+            if any(r["method"] == "milp" and r.solved and r.num("price_of_opacity") for r in rs):
                 poa = f"{suite}_price_of_opacity.png"
                 plot_price_of_opacity(rs, out_dir / poa)
                 parts.append(f"![price of opacity]({poa})\n")

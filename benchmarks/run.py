@@ -302,6 +302,22 @@ def _closed(outcomes: dict[tuple[Any, ...], dict[int, bool]], task: Task) -> lis
     return None
 
 
+def preload() -> None:
+    """Import every solver before forking: all workers then run the code as it was when the sweep started.
+
+    (In a tree that is being edited, a worker importing on its own could pick
+    up a half-written module.)  It also saves each worker the import time.
+    """
+    from milp_opacity.solvers.registry import METHODS, _load
+
+    for method in METHODS:
+        try:
+            _load(method)
+        except Exception:  # noqa: BLE001 - an unavailable method fails in its own runs, with its own message
+            pass
+    import milp_opacity.ts.families  # noqa: F401
+
+
 def run_tasks(tasks: Iterable[Task], out: str | Path, *, workers: int = 1, resume: bool = False,
               overwrite: bool = False, execute_fn: Execute = execute,
               timeout_fn: Callable[[Task], float] = hard_timeout, progress: bool = True) -> RunSummary:
@@ -333,6 +349,8 @@ def run_tasks(tasks: Iterable[Task], out: str | Path, *, workers: int = 1, resum
     writer = _Writer(path, existing)
     bar = _Progress(len(todo), progress)
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    if todo and execute_fn is execute:
+        preload()
     running: list[_Running] = []
 
     def record(row: dict[str, Any], task: Task) -> None:

@@ -93,18 +93,20 @@ def _sweep(suite: str, sizes: dict[str, Iterable[int]], seeds: Iterable[int], ru
     return sorted(tasks, key=lambda t: (rank[t.family][t.size], t.family, t.seed, t.method, t.solver or ""))
 
 
+SEEDLESS = ("case_chain", "case_copies")
 TINY_SIZES: dict[str, tuple[int, ...]] = {"case_chain": (0,), "random": (4,), "grid": (3,)}
 SCALING_SIZES: dict[str, tuple[int, ...]] = {
     "grid": (3, 4, 5, 6, 8, 10, 12, 16),
     "road": (5, 8, 12, 16, 24, 32, 48, 64),
-    "case_copies": (1, 2, 3, 4, 6, 8, 12, 16, 24, 32),
+    "case_copies": (1, 2, 3, 4, 6, 8, 12, 16, 20, 24, 32, 40, 48, 64),
     "case_chain": (1, 2, 4, 8, 16, 32, 64),
 }
+SCALING_SEEDS: tuple[int, ...] = (0, 1)  # case_chain and case_copies ignore the seed: one member per size
 SOLVER_SIZES: dict[str, tuple[int, ...]] = {
     "grid": (3, 4, 5),
-    "road": (5, 8, 12),
-    "case_copies": (1, 2, 4, 8),
-    "case_chain": (1, 4, 16),
+    "road": (5, 8, 12, 24),
+    "case_copies": (1, 2, 4, 8, 12),
+    "case_chain": (1, 4, 16, 64),
 }
 
 
@@ -114,7 +116,8 @@ def _tiny(tl: float) -> list[Task]:
 
 
 def _scaling(tl: float) -> list[Task]:
-    return _sweep("scaling", SCALING_SIZES, (0,), [("milp", "highs"), ("enumeration", None)], tl, 2)
+    out = _sweep("scaling", SCALING_SIZES, SCALING_SEEDS, [("milp", "highs"), ("enumeration", None)], tl, 2)
+    return [t for t in out if t.seed == 0 or t.family not in SEEDLESS]
 
 
 def solver_backends() -> list[str]:

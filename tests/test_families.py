@@ -142,3 +142,6 @@ def test_saved_members_match_their_generator_call() -> None:
         d1, d2 = loaded.to_dict(), fresh.to_dict()
         d1.pop("name"), d2.pop("name")
         assert d1 == d2, path.name
+        known = known_optimum(name, size)
+        if known is not None:
+            assert {k: data["expected"][k] for k in known} == known, path.name

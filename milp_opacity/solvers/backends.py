@@ -93,7 +93,10 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
     """Solve and load the incumbent (if any); normalise the termination into a short status."""
     from pyomo.opt import TerminationCondition as TC
 
+    import time
+
     left = None if time_limit is None else max(0.01, time_limit)
+    t0 = time.perf_counter()
     if name == "highs":
         # the legacy appsi interface resets config.time_limit from its own `timelimit` argument
         res = opt.solve(model, tee=verbose, load_solutions=False, timelimit=left)
@@ -127,6 +130,8 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
         status = "feasible"
     else:
         status = "error"
+    if status == "error" and left is not None and time.perf_counter() - t0 >= 0.95 * left:
+        status = "time_limit"  # e.g. GLPK reports its time limit as a generic failure
     msg = getattr(res.solver, "message", None)
     msg = "" if msg is None or type(msg).__name__ == "UndefinedData" or str(msg) == "<undefined>" else str(msg)
     return SolveOutcome(status, ub if has_sol else None, lb, nodes, msg)

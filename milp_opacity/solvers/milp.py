@@ -218,7 +218,8 @@ def solve_milp(
     # On a stop, the claim shrinks to the last period level that was completed (reported in bounds).
     claim_period = pmax if termination == Termination.COMPLETED else proven_level
     if incumbent is None:
-        status = Status.INFEASIBLE if claim_period > 0 else Status.UNKNOWN
+        # an early stop proves only "nothing with P <= claim_period": that is not "infeasible"
+        status = Status.INFEASIBLE if termination == Termination.COMPLETED else Status.UNKNOWN
     elif claim_period >= incumbent.period and incumbent_exact and st.undecided == 0 and mip_gap == 0:
         status = Status.OPTIMAL
     else:
@@ -238,13 +239,17 @@ def solve_milp(
         result.bounds = {"max_period": claim_period or pmax}
         if max_gap is not None and max_gap < pmax:
             result.bounds["max_gap"] = max_gap
-    if status == Status.INFEASIBLE:
+    if incumbent is None and claim_period:
         result.message = (f"no opaque plan with period ≤ {claim_period}"
                           + (f" and J_rho ≤ {max_gap}" if max_gap is not None and max_gap < pmax else "")
                           + " (every MILP level infeasible after safe cuts)")
     if termination != Termination.COMPLETED and claim_period < pmax:
+        scope = (f"the claim holds for P ≤ {claim_period}" if claim_period else
+                 "no period level was completed, so nothing is proven beyond the plan's certificate")
         result.message += (("; " if result.message else "") + f"stopped ({termination.value}) before periods up to "
-                           f"{pmax} were searched: the claim holds for P ≤ {claim_period}")
+                           f"{pmax} were searched: {scope}")
+        if incumbent is not None and incumbent.J_rho == j_star:
+            result.message += "; J_rho = J* is optimal, the period and prefix tie-breaks are not proven"
     if st.undecided:
         result.message += f"; {st.undecided} support(s) cut after the circuit search hit decode_budget: optimality not proven"
     result.build_time, result.solve_time = st.build_time, st.solve_time
