@@ -91,9 +91,9 @@ def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads:
 
 def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, time_limit: float | None) -> SolveOutcome:
     """Solve and load the incumbent (if any); normalise the termination into a short status."""
-    from pyomo.opt import TerminationCondition as TC
-
     import time
+
+    from pyomo.opt import TerminationCondition as TC
 
     left = None if time_limit is None else max(0.01, time_limit)
     t0 = time.perf_counter()
