@@ -169,6 +169,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     out = _check_out_path(args.out, [args.file])
     instance = load_instance(args.file)  # bad input is reported first, whatever the method
+    if args.method is None:
+        from milp_opacity.solvers.registry import default_method_for
+
+        args.method = default_method_for(instance)
+        if instance.observation != "set" and not getattr(args, "quiet", False):
+            _warn(f"observation model {instance.observation!r}: using method {args.method!r} "
+                  "(milp encodes the set model); pass --method to choose")
     legal = method_options(args.method)  # UnknownMethodError names the registered methods
     options: dict[str, Any] = {}
     for text in args.option or []:
@@ -379,8 +386,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("solve", help="find an optimal opaque plan", description="Find an optimal opaque plan.")
     p.add_argument("file", metavar="FILE", help="instance file (YAML or JSON, see docs/instance_format.md)")
-    p.add_argument("--method", "-m", default=DEFAULT_METHOD,
-                   help=f"solver method (default: {DEFAULT_METHOD}; see 'milp-opacity methods')")
+    p.add_argument("--method", "-m", default=None,
+                   help=f"solver method (default: {DEFAULT_METHOD}, or reference for the sequence observation "
+                        "model; see 'milp-opacity methods')")
     p.add_argument("--solver", "-s", help="MILP backend for methods with a 'solver' option (e.g. highs, cbc, glpk)")
     p.add_argument("--time-limit", "-t", type=_positive_float, metavar="S",
                    help="time limit in seconds, for methods with a 'time_limit' option")

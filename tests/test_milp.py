@@ -107,3 +107,11 @@ def test_time_limit_stops_cleanly(case_study: mo.Instance) -> None:
     assert r.status in (Status.OPTIMAL, Status.FEASIBLE, Status.UNKNOWN)
     if r.plan is not None:
         assert mo.certify(case_study, r.plan).ok
+
+
+def test_default_method_follows_the_observation_model(case_study: mo.Instance) -> None:
+    seq = case_study.with_options(observation="sequence")
+    r = mo.solve(seq)  # no method given: the MILP does not encode 'sequence', the reference does
+    assert r.method == "reference" and "chosen by default" in r.message
+    assert r.status == Status.OPTIMAL and r.plan is not None and r.plan.J_rho == 8
+    assert mo.solve(case_study).method == "milp"

@@ -23,6 +23,12 @@ METHODS: dict[str, str] = {
     "unconstrained": "milp_opacity.solvers.unconstrained:solve_unconstrained",
 }
 DEFAULT_METHOD = "milp"
+SEQUENCE_DEFAULT_METHOD = "reference"
+
+
+def default_method_for(instance: Instance) -> str:
+    """``milp`` for the ``set`` model (what it encodes); the exact bounded ``reference`` for ``sequence``."""
+    return DEFAULT_METHOD if instance.observation == "set" else SEQUENCE_DEFAULT_METHOD
 
 
 def available_methods() -> list[str]:
@@ -68,9 +74,12 @@ def method_options(method: str) -> dict[str, Any]:
     return {n: p.default for n, p in list(sig.parameters.items())[1:] if p.kind == p.KEYWORD_ONLY}
 
 
-def solve(instance: Instance, method: str = DEFAULT_METHOD, *, certify_plan: bool = True,
+def solve(instance: Instance, method: str | None = None, *, certify_plan: bool = True,
           price_of_opacity: bool = True, **options: Any) -> Result:
     """Solve ``instance`` with a registered method; every returned plan has gone through the checker.
+
+    ``method=None`` picks :func:`default_method_for` the instance (``milp``; ``reference`` for
+    the ``sequence`` observation model, which the MILP does not encode).
 
     Unknown option names raise :class:`OptionError` listing the legal ones.  A
     plan that fails certification is never returned as a solution: the result
@@ -80,6 +89,9 @@ def solve(instance: Instance, method: str = DEFAULT_METHOD, *, certify_plan: boo
 
     if not isinstance(instance, Instance):
         raise TypeError("solve() needs an Instance (see milp_opacity.load_instance / Instance.from_networkx)")
+    chosen_by_default = method is None
+    if method is None:
+        method = default_method_for(instance)
     fn = _load(method)
     legal = method_options(method)
     bad = [k for k in options if k not in legal]
@@ -90,6 +102,9 @@ def solve(instance: Instance, method: str = DEFAULT_METHOD, *, certify_plan: boo
         )
     t0 = time.perf_counter()
     result = fn(instance, **options)
+    if chosen_by_default and method != DEFAULT_METHOD:
+        result.message = (f"method {method!r} chosen by default: 'milp' encodes the set observation model and "
+                          f"this instance uses {instance.observation!r}" + ("; " + result.message if result.message else ""))
     result.wall_time = time.perf_counter() - t0
     if result.plan is not None and certify_plan:
         cert = certify(instance, result.plan, opacity=(method != "unconstrained"))
