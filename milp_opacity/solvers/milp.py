@@ -148,6 +148,11 @@ def solve_milp(
         #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
         best_j = int(incumbent.J_rho) if incumbent is not None else None
         tasks: list[int | None] = [None]
+        if incumbent is not None:
+            # decoys exist here (the incumbent's has a smaller period): skip the decoy-only model and
+            # look directly for a strictly better J with the full model
+            hi_later = min(gap_cap, plevel, int(incumbent.J_rho) - 1)
+            tasks = [hi_later] if hi_later >= j_star else []
         outcome_decoy = None
         for jmax in tasks:
             left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
