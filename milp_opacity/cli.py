@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from milp_opacity.errors import OpacityError, OptionError, PlanError, UnknownMethodError
+from milp_opacity.errors import OpacityError, OptionError, UnknownMethodError
 
 PROG = "milp-opacity"
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
@@ -144,18 +144,7 @@ def _load_plan(path: str) -> Any:
     """A Plan from a plan file or from a saved Result (its "plan" key), with one-line errors."""
     from milp_opacity.solvers.result import Plan
 
-    p = Path(path)
-    if not p.exists():
-        raise PlanError(f"plan file {path!r} does not exist")
-    if p.is_dir():
-        raise PlanError(f"{path!r} is a directory, not a plan file")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise PlanError(f"plan file {path!r} is not valid JSON: {exc}") from None
-    except OSError as exc:
-        raise PlanError(f"cannot read plan file {path!r}: {exc.strerror or exc}") from None
-    return Plan.from_dict(data)
+    return Plan.load(path)
 
 
 # ---------------------------------------------------------------------------

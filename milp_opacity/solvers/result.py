@@ -136,6 +136,8 @@ class Plan:
             raise PlanError(f"plan file {str(path)!r} does not exist") from None
         except IsADirectoryError:
             raise PlanError(f"{str(path)!r} is a directory, not a plan file") from None
+        except OSError as exc:
+            raise PlanError(f"cannot read plan file {str(path)!r}: {exc.strerror or exc}") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise PlanError(f"plan file {str(path)!r} is not valid JSON: {exc}") from None
         return cls.from_dict(data)
