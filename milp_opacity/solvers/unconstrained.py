@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import heapq
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import networkx as nx
@@ -94,21 +95,27 @@ def _segments(prod: Product, u: int, is_pi: list[bool], wsucc: list[list[tuple[i
     return _Segments(d, a, parent, dist)
 
 
-def _shortest_in_h(segs: dict[int, _Segments], lam: int, src: int) -> tuple[dict[int, int], dict[int, int]]:
-    """Dijkstra in ``H_λ`` (arcs with d ≤ λ, weight d) from ``src``; returns distances and parents."""
+def _dijkstra(sources: list[int], arcs: Callable[[int], Iterable[tuple[int, int]]]) -> tuple[dict[int, int], dict[int, int]]:
+    """Multi-source Dijkstra over ``arcs(v) -> (x, weight)``; returns distances and parents (-1 at a source)."""
     dist: dict[int, int] = {}
     par: dict[int, int] = {}
-    heap = [(0, src, -1)]
+    heap = [(0, v, -1) for v in sources]
+    heapq.heapify(heap)
     while heap:
         dv, v, p = heapq.heappop(heap)
         if v in dist:
             continue
         dist[v] = dv
         par[v] = p
-        for x, w in segs[v].d.items():
-            if w <= lam and x not in dist:
+        for x, w in arcs(v):
+            if x not in dist:
                 heapq.heappush(heap, (dv + w, x, v))
     return dist, par
+
+
+def _shortest_in_h(segs: dict[int, _Segments], lam: int, src: int) -> tuple[dict[int, int], dict[int, int]]:
+    """Dijkstra in ``H_λ`` (arcs with d ≤ λ, weight d) from ``src``; returns distances and parents."""
+    return _dijkstra([src], lambda v: ((x, w) for x, w in segs[v].d.items() if w <= lam))
 
 
 def _feasible(segs: dict[int, _Segments], lam: int) -> bool:
@@ -122,20 +129,7 @@ def _feasible(segs: dict[int, _Segments], lam: int) -> bool:
 
 def _prefix_distances(prod: Product) -> tuple[dict[int, int], dict[int, int]]:
     """Multi-source Dijkstra from the initial product nodes (prefix cost to reach each node)."""
-    dist: dict[int, int] = {}
-    par: dict[int, int] = {}
-    heap = [(0, v, -1) for v in prod.initial]
-    heapq.heapify(heap)
-    while heap:
-        dv, v, p = heapq.heappop(heap)
-        if v in dist:
-            continue
-        dist[v] = dv
-        par[v] = p
-        for x in prod.succ[v]:
-            if x not in dist:
-                heapq.heappush(heap, (dv + prod.weight(v, x), x, v))
-    return dist, par
+    return _dijkstra(list(prod.initial), lambda v: ((x, prod.weight(v, x)) for x in prod.succ[v]))
 
 
 def _cheapest_run_with_loop(prod: Product, pre_dist: dict[int, int], pre_par: dict[int, int],
