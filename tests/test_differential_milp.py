@@ -23,10 +23,10 @@ def _fits_reference(plan: mo.Plan) -> bool:
     return all(len(r.loop) <= L and len(r.prefix) <= PREFIX for r in (plan.rho, plan.xi))
 
 
-def check(seed: int, n_states: int) -> str:
+def check(seed: int, n_states: int, formulation: str = "lazy") -> str:
     inst = random_instance(seed, n_states=n_states, observation="set")
     ref = mo.solve(inst, method="reference", max_prefix_steps=PREFIX, max_loop_steps=L, price_of_opacity=False)
-    mil = mo.solve(inst, method="milp", max_period=L, price_of_opacity=False)
+    mil = mo.solve(inst, method="milp", max_period=L, price_of_opacity=False, formulation=formulation)
     assert mil.status in (mo.Status.OPTIMAL, mo.Status.INFEASIBLE), (seed, mil.status, mil.message)
     if mil.plan is not None:
         assert mil.certificate is not None and mil.certificate.ok
@@ -62,3 +62,22 @@ def test_milp_matches_reference_200(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(1000, 1200, 3))
 def test_milp_matches_reference_5_states(seed: int) -> None:
     check(seed, 5)
+
+
+@pytest.mark.parametrize("formulation", ["decomposed", "monolithic"])
+@pytest.mark.parametrize("seed", range(10))
+def test_other_formulations_match_reference_fast(seed: int, formulation: str) -> None:
+    check(seed, 4, formulation)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("formulation", ["decomposed", "monolithic"])
+@pytest.mark.parametrize("seed", range(2000, 2060))
+def test_other_formulations_match_reference(seed: int, formulation: str) -> None:
+    check(seed, 4 + seed % 2, formulation)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(3000, 3040))
+def test_milp_matches_reference_6_states(seed: int) -> None:
+    check(seed, 6)

@@ -87,13 +87,41 @@ def test_unknown_option_lists_legal_ones(case_study: mo.Instance) -> None:
         mo.solve(case_study, method="milp", timelimit=3)
 
 
-def test_write_model_names_the_formulation(case_study: mo.Instance, tmp_path: pytest.TempPathFactory) -> None:
+@pytest.mark.parametrize("formulation", ["lazy", "decomposed", "monolithic"])
+def test_write_model_names_the_formulation(case_study: mo.Instance, tmp_path: pytest.TempPathFactory,
+                                           formulation: str) -> None:
     path = tmp_path / "model.lp"  # type: ignore[operator]
-    mo.solve(case_study, method="milp", write_model=str(path))
+    mo.solve(case_study, method="milp", write_model=str(path), formulation=formulation)
     text = path.read_text()
-    for name in ("flow_conservation", "connectivity", "observed_by_loop", "period_weight_is_P", "J_rho_covers_gaps",
-                 "prefix_conservation", "xi_visits_decoy"):
+    names = ["flow_conservation", "connectivity", "observed_by_loop", "period_weight_is_P", "J_rho_covers_gaps",
+             "prefix_conservation"]
+    if formulation != "lazy":  # the lazy master has rho only; the decoy lives in the oracle's models
+        names.append("xi_visits_decoy")
+    if formulation == "monolithic":
+        names.append("harmonic_decoy")
+    for name in names:
         assert name in text, name
+
+
+@pytest.mark.parametrize("formulation", ["lazy", "decomposed", "monolithic"])
+def test_every_formulation_gives_the_paper_answer(case_study: mo.Instance, formulation: str) -> None:
+    r = mo.solve(case_study, method="milp", formulation=formulation)
+    assert r.status == Status.OPTIMAL and r.bounds == {}
+    assert (r.plan.J_rho, r.plan.period) == (4, 8)
+    assert r.stats["formulation"] == formulation
+
+
+def test_lazy_formulation_asks_the_decoy_oracle_and_cuts_pairs(case_study: mo.Instance) -> None:
+    """The paper's rho of period 4 has no decoy of period 4: the oracle must say so, and that (E, P) be cut."""
+    r = mo.solve(case_study, method="milp", formulation="lazy")
+    oracle = r.stats["oracle"]
+    assert oracle["calls"] >= 2 and oracle["no_decoy_cuts"] >= 1 and oracle["decoys_found"] >= 1
+    assert any("no decoy has them" in line for line in r.log.splitlines())
+
+
+def test_unknown_formulation_lists_legal_ones(case_study: mo.Instance) -> None:
+    with pytest.raises(mo.OptionError, match="lazy, decomposed, monolithic|decomposed, lazy, monolithic"):
+        mo.solve(case_study, method="milp", formulation="benders")
 
 
 def test_user_bounds_are_reported(case_study: mo.Instance) -> None:

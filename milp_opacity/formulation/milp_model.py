@@ -200,9 +200,10 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         m.J_rho = pyo.Var(within=pyo.NonNegativeReals, bounds=(0, bounds.max_gap), doc="J_rho(pi): max gap of rho")
         m.J_rho_covers_gaps = pyo.Constraint(gap_edges, rule=lambda m, e: m.J_rho >= g.edge_gap[e] * m.rho.loop_used[e])
     # --- xi: visits the chosen decoy ----------------------------------------
-    gx = graphs["xi"]
-    m.xi_visits_decoy = pyo.Constraint(list(inst.decoys), rule=lambda m, gam: sum(  # type: ignore[arg-type]
-        m.xi.on_loop[i] for i in range(gx.num_nodes) if gam in prod.label(gx.node_product(i))) >= m.decoy_choice[gam])
+    if "xi" in graphs:
+        gx = graphs["xi"]
+        m.xi_visits_decoy = pyo.Constraint(list(inst.decoys), rule=lambda m, gam: sum(  # type: ignore[arg-type]
+            m.xi.on_loop[i] for i in range(gx.num_nodes) if gam in prod.label(gx.node_product(i))) >= m.decoy_choice[gam])
     if "xi_pi" in graphs:
         _add_ratio(m, inst, prod, graphs, pmax, mult)
     # --- objective: J_rho, then P, then the prefix cost (exact integer weights) --
@@ -333,9 +334,40 @@ def nogood_terms(m: pyo.ConcreteModel, run: str, g: LoopGraph, counts: dict[int,
     return terms
 
 
-def add_nogood(m: pyo.ConcreteModel, parts: list[tuple[str, LoopGraph, dict[int, int], int]]) -> None:
-    """Cut off one combination of loops (one part: that loop alone; several: that joint choice)."""
-    terms: list[Any] = []
+def observation_period_terms(m: pyo.ConcreteModel, observed: frozenset[str], period: int) -> list[Any]:
+    """Terms whose sum is ≥ 1 exactly when ``(E, P)`` differs from ``(observed, period)``.
+
+    ``P ≠ period`` is ``below + above`` with ``below ⇒ P ≤ period-1`` and
+    ``above ⇒ P ≥ period+1``: only that one pair is excluded.
+    """
+    pmax = int(m.period.ub)
+    below, above = m.cut_vars.add(), m.cut_vars.add()
+    if period > 1:
+        m.cuts.add(m.period <= period - 1 + (pmax - period + 1) * (1 - below))
+    else:
+        below.fix(0)
+    if period < pmax:
+        m.cuts.add(m.period >= (period + 1) * above)
+    else:
+        above.fix(0)
+    terms: list[Any] = [below, above]
+    for a in m.observed:
+        terms.append(1 - m.observed[a] if a in observed else m.observed[a])
+    return terms
+
+
+def add_nogood(m: pyo.ConcreteModel, parts: list[tuple[str, LoopGraph, dict[int, int], int]],
+               extra: list[Any] | None = None) -> None:
+    """Cut off one combination of loops (one part: that loop alone; several: that joint choice).
+
+    ``extra`` terms (e.g. :func:`observation_period_terms`) narrow the cut to that case too.
+    """
+    terms: list[Any] = list(extra or [])
     for run, g, counts, mult in parts:
         terms += nogood_terms(m, run, g, counts, mult)
     m.cuts.add(sum(terms) >= 1)
+
+
+def add_observation_period_nogood(m: pyo.ConcreteModel, observed: frozenset[str], period: int) -> None:
+    """Cut off every solution with ``E = observed`` and ``P = period`` (no decoy has them)."""
+    m.cuts.add(sum(observation_period_terms(m, observed, period)) >= 1)

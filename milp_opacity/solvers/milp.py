@@ -10,11 +10,13 @@ optimality holds within ``max_period`` (reported in ``Result.bounds``).
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import pyomo.environ as pyo
@@ -27,14 +29,16 @@ from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
     add_nogood,
+    add_observation_period_nogood,
     build_model,
     loop_solution,
+    observation_period_terms,
     prefix_solution,
 )
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import surveillance_cost
-from milp_opacity.solvers.backends import make_solver, run_solver
+from milp_opacity.solvers.backends import SolveOutcome, make_solver, run_solver
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
@@ -67,6 +71,25 @@ class _State:
     model_stats: dict[str, Any] = field(default_factory=dict)
     levels: list[dict[str, Any]] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
+    # decomposed formulation: (E, P) pairs proven to have no decoy, and the oracle's answers
+    ep_cuts: list[tuple[frozenset[str], int]] = field(default_factory=list)
+    decoys: dict[tuple[frozenset[str], int], tuple[Lasso, str] | None] = field(default_factory=dict)
+    oracle_calls: int = 0
+    other_cuts: int = 0  # cuts not kept in ``cuts``: the oracle's own, (E, P) and rho-for-(E, P) cuts
+    oracle_time: float = 0.0
+
+
+FORMULATIONS = ("lazy", "decomposed", "monolithic")
+QUICK_DECOY_ITERATIONS = 3  # solves the single-visit witness search may take before the exact model decides
+
+
+@dataclass
+class _OracleAnswer:
+    """What the decoy oracle says about one ``(E, P)``: a decoy, none, or why it could not tell."""
+
+    outcome: str  # "found" | "none" | "time_limit" | "iterations" | "error"
+    decoy: Lasso | None = None
+    gamma: str | None = None
 
 
 def _edge_keys(g: LoopGraph) -> list[tuple[Any, Any]]:
@@ -102,6 +125,7 @@ def solve_milp(
     decode_budget: int = 200_000,
     write_model: str | None = None,
     decoy_clocks: bool = True,
+    formulation: str = "lazy",
 ) -> Result:
     """Opaque-optimal plan from the MILP; see the module docstring for the exactness contract."""
     t_start = time.perf_counter()
@@ -114,6 +138,8 @@ def solve_milp(
             raise OptionError(f"{name} must be a positive integer, got {val!r}")
     if max_iterations < 1:
         raise OptionError(f"max_iterations must be >= 1, got {max_iterations!r}")
+    if formulation not in FORMULATIONS:
+        raise OptionError(f"formulation must be one of {', '.join(FORMULATIONS)}; got {formulation!r}")
     opt = make_solver(solver, time_limit=time_limit, mip_gap=mip_gap, threads=threads, verbose=verbose)
 
     from milp_opacity.solvers.unconstrained import solve_unconstrained
@@ -143,12 +169,22 @@ def solve_milp(
     stop = False
     proven_level = 0
     prev_level: int | None = None
+    oracle: Callable[[frozenset[str], int], _OracleAnswer] | None = None
+    if formulation != "monolithic":
+        ts_prod = build_product(instance, "true")
+
+        def oracle(observed: frozenset[str], period: int) -> _OracleAnswer:
+            return _decoy_oracle(instance, prod, ts_prod, xi_graph, bounds_base, observed, period, opt, solver, st,
+                                 verbose, t_start, time_limit, max_iterations, decode_budget)
     for plevel in _period_levels(int(j_star), pmax):
         # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
         #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
         best_j = int(incumbent.J_rho) if incumbent is not None else None
         tasks: list[int | None] = [None]
-        if incumbent is not None:
+        if formulation != "monolithic" and incumbent is None:
+            # no decoy-only model: rho's master proposes (E, P), the decoy oracle answers (lazily)
+            tasks = list(_gap_levels(int(j_star), min(gap_cap, plevel)))
+        elif incumbent is not None:
             # decoys exist here (the incumbent's has a smaller period): skip the decoy-only model and
             # look directly for a strictly better J with the full model
             hi_later = min(gap_cap, plevel, int(incumbent.J_rho) - 1)
@@ -160,13 +196,14 @@ def solve_milp(
                 termination, stop = Termination.TIME_LIMIT, True
                 break
             tb = time.perf_counter()
-            graphs: dict[str, LoopGraph] = {"xi": xi_graph}
+            graphs: dict[str, LoopGraph] = {"xi": xi_graph} if formulation != "lazy" else {}
             if jmax is not None:
                 graphs["rho"] = lifted_loop_graph(prod, jmax)
                 if graphs["rho"].num_nodes == 0:
                     st.levels.append({"max_period": plevel, "max_gap": jmax, "outcome": "empty graph"})
                     continue
-            if decoy_clocks:  # one period of xi's TS loop, lifted by a π-clock and by each γ-clock
+            if decoy_clocks and formulation == "monolithic":
+                # one period of xi's TS loop, lifted by a π-clock and by each γ-clock
                 ts_prod = build_product(instance, "true")
                 graphs["xi_pi"] = lifted_loop_graph(ts_prod, plevel)
                 for gam in instance.decoys:  # type: ignore[union-attr]
@@ -176,6 +213,9 @@ def solve_milp(
             keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
             for cut in st.cuts:
                 _apply_cut(model, graphs, keys, cut)
+            for observed, period in st.ep_cuts:
+                if period <= plevel:
+                    add_observation_period_nogood(model, observed, period)
             st.build_time += time.perf_counter() - tb
             st.model_stats = _model_stats(model) | {
                 "rho_lifted_nodes": graphs["rho"].num_nodes if "rho" in graphs else 0,
@@ -186,7 +226,7 @@ def solve_milp(
                 model.write(str(Path(write_model)), io_options={"symbolic_solver_labels": True})
                 written = True
             outcome, plan = _cut_loop(instance, prod, model, mmap, graphs, opt, solver, st, verbose, t_start,
-                                      time_limit, max_iterations, decode_budget)
+                                      time_limit, max_iterations, decode_budget, oracle, split=formulation == "lazy")
             st.levels.append({"max_period": plevel, "max_gap": jmax if jmax is not None else "decoy only",
                               "outcome": outcome})
             if jmax is None:
@@ -259,9 +299,13 @@ def solve_milp(
         result.message += f"; {st.undecided} support(s) cut after the circuit search hit decode_budget: optimality not proven"
     result.build_time, result.solve_time = st.build_time, st.solve_time
     result.stats.update({
-        "iterations": st.iterations, "cuts": sum(len(c) for c in st.cuts), "undecided_cuts": st.undecided,
+        "iterations": st.iterations, "cuts": sum(len(c) for c in st.cuts) + st.other_cuts,
+        "undecided_cuts": st.undecided,
         "mip_nodes": st.mip_nodes, "decode_steps": st.decode_steps, "model": st.model_stats, "levels": st.levels,
         "bounds_used": {"max_period": pmax, **bounds_base},
+        "formulation": formulation,
+        "oracle": {"calls": st.oracle_calls, "time": st.oracle_time, "no_decoy_cuts": len(st.ep_cuts),
+                   "decoys_found": sum(v is not None for v in st.decoys.values())},
     })
     result.log = "\n".join(st.log)
     result.wall_time = time.perf_counter() - t_start
@@ -322,7 +366,15 @@ def _apply_cut(model: pyo.ConcreteModel, graphs: dict[str, LoopGraph], keys: dic
 
 def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any, graphs: dict[str, LoopGraph],
               opt: Any, solver: str, st: _State, verbose: bool, t_start: float, time_limit: float | None,
-              max_iterations: int, decode_budget: int) -> tuple[str, Plan | None]:
+              max_iterations: int, decode_budget: int,
+              oracle: Callable[[frozenset[str], int], _OracleAnswer] | None = None,
+              split: bool = False) -> tuple[str, Plan | None]:
+    """Solve, decode, certify, cut; repeat until a certified plan, infeasibility or a limit.
+
+    With an ``oracle`` (decomposed formulation) xi in the model is a relaxed decoy: when its
+    support has no ordering with an integral ratio, the oracle decides whether *any* decoy has
+    the model's ``(E, P)``; if none does, that pair is cut off (safe: no rho with it is opaque).
+    """
     keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
     ekeys = {r: _edge_keys(g) for r, g in graphs.items()}
     while True:
@@ -333,7 +385,8 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
             return "time_limit", None
         st.iterations += 1
         ts = time.perf_counter()
-        out = run_solver(opt, solver, model, verbose=verbose, time_limit=left)
+        out = (_solve_by_multiplicity(opt, solver, model, verbose, left) if split else
+               run_solver(opt, solver, model, verbose=verbose, time_limit=left))
         st.solve_time += time.perf_counter() - ts
         st.mip_nodes += out.nodes or 0
         st.log.append(f"iteration {st.iterations}: {out.status} objective={out.objective} bound={out.bound}")
@@ -350,13 +403,19 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         decoded: dict[str, tuple[Lasso, str | None] | None] = {}
         cut_now: list[_Cut] = []
         runs = [r for r in ("rho", "xi") if r in graphs]
+        observed = frozenset(a for a in model.observed if pyo.value(model.observed[a]) > 0.5)
+        oracle_used = False
         for run in runs:
+            if run == "xi" and oracle is not None and cut_now:
+                break  # rho's support is cut first; the decoy is looked at once rho decodes
             g = graphs[run]
             counts, mult = loop_solution(model, run, g)
             pcounts, start, entry = prefix_solution(model, run, prod)
             lasso, gamma, exhausted, steps = _decode_run(inst, prod, g, counts, mult, period, pcounts, start, entry,
                                                          run, model, decode_budget)
             st.decode_steps += steps
+            if lasso is None and run == "xi" and oracle is not None:
+                break  # the oracle below looks for any decoy with this (E, P)
             if lasso is None:
                 if exhausted:
                     st.undecided += 1
@@ -366,6 +425,19 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
                                                  mmap.bounds.max_multiplicity, decode_budget, st):
                         cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in cc.items()}, mm))
             decoded[run] = None if lasso is None else (lasso, gamma)
+        if oracle is not None and not cut_now and decoded.get("xi") is None:
+            ans = oracle(observed, period)
+            if ans.outcome == "found":
+                decoded["xi"], oracle_used = (ans.decoy, ans.gamma), True  # type: ignore[assignment]
+            elif ans.outcome == "none":
+                add_observation_period_nogood(model, observed, period)
+                st.other_cuts += 1
+                if (observed, period) not in st.ep_cuts:
+                    st.ep_cuts.append((observed, period))
+                st.log.append(f"  cut (E, P) = ({', '.join(sorted(observed)) or '∅'}; {period}): no decoy has them")
+                continue
+            else:
+                return ans.outcome, None
         if cut_now:
             for c in cut_now:
                 st.cuts.append([c])
@@ -376,6 +448,12 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         rho = decoded["rho"][0] if "rho" in decoded else xi  # type: ignore[index]
         plan = build_plan(inst, rho, xi, gamma)
         cert = certify(inst, plan)
+        if not cert.ok and oracle_used:
+            counts, mult = loop_solution(model, "rho", graphs["rho"])
+            add_nogood(model, [("rho", graphs["rho"], counts, mult)], extra=observation_period_terms(model, observed, period))
+            st.other_cuts += 1
+            st.log.append(f"  certificate failed ({cert.failed_conditions}): rho's support cut for this (E, P), re-solve")
+            continue
         if not cert.ok:
             joint = []
             for run in runs:
@@ -388,6 +466,190 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         if out.status == "optimal":
             return "optimal", plan
         return ("time_limit" if "time_limit" in out.status else "feasible"), plan
+
+
+def _solve_by_multiplicity(opt: Any, solver: str, model: pyo.ConcreteModel, verbose: bool,
+                           time_limit: float | None) -> SolveOutcome:
+    """Solve once per choice of the loops' multiplicities ``m`` (fixed), keep the best.
+
+    With ``m`` fixed the projection "loop = m·z" is an equality instead of a big-M
+    disjunction; HiGHS solves the pieces much faster than the disjunction (measured:
+    docs/formulation.md).  Each later piece must beat the best objective so far by 1
+    (objectives are integers at integer points); the union of the pieces is the model.
+    """
+    # a block whose multiplicity the caller fixed keeps it
+    blocks = [getattr(model, r) for r in ("rho", "xi") if hasattr(model, r)]
+    blocks = [b for b in blocks if not any(b.multiplicity[k].fixed for k in b.multiplicity)]
+    choices = [list(b.multiplicity) for b in blocks]
+    combos = [()] if not blocks else list(itertools.product(*choices))
+    if len(combos) == 1:
+        return run_solver(opt, solver, model, verbose=verbose, time_limit=time_limit)
+    t0 = time.perf_counter()
+    obj = next(o for o in model.component_data_objects(pyo.Objective, active=True))
+    best: SolveOutcome | None = None
+    best_values: list[tuple[Any, Any]] | None = None
+    logs, statuses, nodes = [], [], 0
+    cutoff = None
+    for combo in combos:
+        left = None if time_limit is None else time_limit - (time.perf_counter() - t0)
+        if left is not None and left <= 0:
+            statuses.append("time_limit")
+            break
+        for b, k in zip(blocks, combo, strict=True):
+            for j in b.multiplicity:
+                b.multiplicity[j].fix(1 if j == k else 0)
+        if best is not None and best.objective is not None:
+            cutoff = pyo.Constraint(expr=obj.expr <= best.objective - 1)
+            model.add_component("multiplicity_cutoff", cutoff)
+        out = run_solver(opt, solver, model, verbose=verbose, time_limit=left)
+        if cutoff is not None:
+            model.del_component("multiplicity_cutoff")
+            cutoff = None
+        nodes += out.nodes or 0
+        logs.append(out.log)
+        statuses.append(out.status)
+        if out.objective is not None and out.status != "infeasible" and (best is None or best.objective is None
+                                                                       or out.objective < best.objective):
+            best = out
+            best_values = [(v, v.value) for v in model.component_data_objects(pyo.Var)]
+    for b in blocks:
+        for j in b.multiplicity:
+            b.multiplicity[j].unfix()
+    if best_values is not None:
+        for v, val in best_values:
+            v.set_value(val, skip_validation=True)
+    log_text = "\n".join(x for x in logs if x)
+    if any(x in ("time_limit", "feasible_time_limit", "feasible") for x in statuses):
+        status = "feasible_time_limit" if best is not None else "time_limit"
+    elif "error" in statuses:
+        status = "error"
+    elif best is None:
+        status = "infeasible"
+    else:
+        status = "optimal"
+    return SolveOutcome(status, None if best is None else best.objective,
+                        None if best is None else best.bound, nodes, log_text)
+
+
+def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, int],
+                  observed: frozenset[str], period: int, opt: Any, solver: str, st: _State, verbose: bool,
+                  t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> _OracleAnswer:
+    """Is there a decoy xi with ``E(xi) = observed`` and ``P(xi) = period``?  Exact, cached.
+
+    The decoy-only model with both fixed, ratio condition (5) on exact clock copies of one
+    period (clock bound = ``period``, so no bound is involved), solved to feasibility by the
+    same decode-certify-cut loop.  A decoy found is certified as the plan (xi, xi).
+    """
+    key = (observed, period)
+    if key in st.decoys:
+        hit = st.decoys[key]
+        return _OracleAnswer("none") if hit is None else _OracleAnswer("found", hit[0], hit[1])
+    t0 = time.perf_counter()
+    st.oracle_calls += 1
+    sub = _State()
+    answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, opt, solver, sub, verbose, t_start,
+                          time_limit, max_iterations, decode_budget)
+    st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
+                  f"{answer.outcome if answer else 'nothing'}")
+    if answer is None:
+        answer = _decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, observed, period, opt, solver, sub,
+                              verbose, t_start, time_limit, max_iterations, decode_budget)
+    st.iterations += sub.iterations
+    st.other_cuts += sum(len(c) for c in sub.cuts) + sub.other_cuts
+    st.undecided += sub.undecided
+    st.decode_steps += sub.decode_steps
+    st.mip_nodes += sub.mip_nodes
+    st.solve_time += sub.solve_time
+    st.build_time += sub.build_time
+    st.oracle_time += time.perf_counter() - t0
+    st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): {answer.outcome}")
+    log.info(st.log[-1])
+    st.log.extend("    " + line for line in sub.log)
+    if answer.outcome == "found":
+        assert answer.decoy is not None and answer.gamma is not None
+        st.decoys[key] = (answer.decoy, answer.gamma)
+    elif answer.outcome == "none":
+        st.decoys[key] = None
+    return answer
+
+
+def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds_base: dict[str, int],
+                       observed: frozenset[str], period: int) -> tuple[pyo.ConcreteModel, Any]:
+    """The decoy-only model with ``E`` and ``P`` fixed and a feasibility objective."""
+    model, mmap = build_model(inst, prod, graphs, ModelBounds(max_period=period, max_gap=period, **bounds_base))
+    model.period.fix(period)
+    for a in model.observed:
+        model.observed[a].fix(1 if a in observed else 0)
+    model.objective.deactivate()
+    model.decoy_feasibility = pyo.Objective(expr=model.xi.prefix_cost, sense=pyo.minimize)
+    return model, mmap
+
+
+def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, int],
+                 observed: frozenset[str], period: int, opt: Any, solver: str, sub: _State, verbose: bool,
+                 t_start: float, time_limit: float | None, max_iterations: int,
+                 decode_budget: int) -> _OracleAnswer | None:
+    """Cheap answers first: no clocks at all.
+
+    1. Without condition (5) the model is a relaxation: infeasible ⇒ no decoy (exact "none").
+    2. With one π-position and one γ-position per period, ``J_xi(π) = J_xi(γ) = P`` (k = 1):
+       condition (5) holds by itself, so a decoded solution is a decoy (exact "found").
+    Otherwise (``None``) the exact clock model decides.
+    """
+    tb = time.perf_counter()
+    model, mmap = _fixed_decoy_model(inst, prod, {"xi": xi_graph}, bounds_base, observed, period)
+    sub.build_time += time.perf_counter() - tb
+    left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
+    ts = time.perf_counter()
+    out = run_solver(opt, solver, model, verbose=verbose, time_limit=left)
+    sub.solve_time += time.perf_counter() - ts
+    sub.iterations += 1
+    sub.log.append(f"relaxed decoy (no ratio): {out.status}")
+    if out.status == "infeasible":
+        return _OracleAnswer("none")
+    if out.status in ("time_limit", "error"):
+        return _OracleAnswer(out.status)
+    pc = model.xi.period_count
+    pi_in = [te for te in pc if inst.optimize in inst.label(te[1])]
+    model.single_pi_visit = pyo.Constraint(expr=sum(pc[te] for te in pi_in) == 1)
+    gammas = list(inst.decoys)  # type: ignore[arg-type]
+    big = {g: sum(1 for te in pc if g in inst.label(te[1])) * period for g in gammas}
+    model.single_gamma_visit = pyo.Constraint(gammas, rule=lambda m, g: sum(
+        pc[te] for te in pc if g in inst.label(te[1])) <= 1 + big[g] * (1 - m.decoy_choice[g]))
+    # the product loop goes once round z (m = 1): with one π-visit z is primitive, so any connected
+    # support decodes; this is only a search for a witness (the exact model covers m > 1)
+    for k in model.xi.multiplicity:
+        model.xi.multiplicity[k].fix(1 if k == 1 else 0)
+    outcome, plan = _cut_loop(inst, prod, model, mmap, {"xi": xi_graph}, opt, solver, sub, verbose, t_start,
+                              time_limit, sub.iterations + QUICK_DECOY_ITERATIONS, decode_budget, split=True)
+    sub.log.append(f"single-visit decoy (k = 1, m = 1): {outcome}")
+    if plan is not None:
+        assert plan.xi is not None and plan.gamma is not None
+        return _OracleAnswer("found", plan.xi, plan.gamma)
+    if outcome in ("time_limit", "error"):
+        return _OracleAnswer(outcome)
+    return None
+
+
+def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, int],
+                 observed: frozenset[str], period: int, opt: Any, solver: str, sub: _State, verbose: bool,
+                 t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> _OracleAnswer:
+    """The exact decoy model: condition (5) on clock copies of one period (clock bound = ``period``)."""
+    tb = time.perf_counter()
+    graphs: dict[str, LoopGraph] = {"xi": xi_graph, "xi_pi": lifted_loop_graph(ts_prod, period)}
+    for gam in inst.decoys:  # type: ignore[union-attr]
+        graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, period, ap=gam)
+    model, mmap = _fixed_decoy_model(inst, prod, graphs, bounds_base, observed, period)
+    sub.build_time += time.perf_counter() - tb
+    outcome, plan = _cut_loop(inst, prod, model, mmap, graphs, opt, solver, sub, verbose, t_start, time_limit,
+                              max_iterations, decode_budget, split=True)
+    sub.log.append(f"exact decoy model (clock copies): {outcome}")
+    if plan is not None:
+        assert plan.xi is not None and plan.gamma is not None
+        return _OracleAnswer("found", plan.xi, plan.gamma)
+    if outcome == "infeasible":
+        return _OracleAnswer("none")
+    return _OracleAnswer(outcome)
 
 
 def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
