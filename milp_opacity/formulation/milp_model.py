@@ -35,6 +35,9 @@ class ModelBounds:
     max_gap: int  # J_rho ≤ max_gap (the clock bound of rho's lifted graph)
     max_multiplicity: int  # product loop = TS loop repeated m ≤ this many times (|B| makes it exact)
     max_prefix_repeats: int  # a prefix edge is used at most this often (|Π_o|+1 makes it exact)
+    # how each loop is kept one closed walk: "cuts" (lazy subtour cuts added after a solve, see
+    # add_connectivity_cuts) or "flow" (a single-commodity flow in the model); prefixes always use a flow
+    connectivity: str = "cuts"
 
 
 @dataclass
@@ -100,10 +103,12 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         b.one_root = pyo.Constraint(expr=sum(b.root[i] for i in N) == 1)
         b.root_on_loop = pyo.Constraint(N, rule=lambda b, i: b.root[i] <= b.on_loop[i])
         cap = max(1, g.num_nodes - 1)
-        b.conn_flow = pyo.Var(E, within=pyo.NonNegativeReals, bounds=(0, cap), doc="connectivity commodity")
-        b.conn_flow_on_support = pyo.Constraint(E, rule=lambda b, e: b.conn_flow[e] <= cap * b.loop_used[e])
-        b.connectivity = pyo.Constraint(N, rule=lambda b, i: sum(b.conn_flow[e] for e in g.in_edges[i])
-                                        - sum(b.conn_flow[e] for e in g.out_edges[i]) >= b.on_loop[i] - g.num_nodes * b.root[i])
+        if bounds.connectivity == "flow":
+            b.conn_flow = pyo.Var(E, within=pyo.NonNegativeReals, bounds=(0, cap), doc="connectivity commodity")
+            b.conn_flow_on_support = pyo.Constraint(E, rule=lambda b, e: b.conn_flow[e] <= cap * b.loop_used[e])
+            b.connectivity = pyo.Constraint(N, rule=lambda b, i: sum(b.conn_flow[e] for e in g.in_edges[i])
+                                            - sum(b.conn_flow[e] for e in g.out_edges[i]) >= b.on_loop[i] - g.num_nodes * b.root[i])
+        b.loop_subtour_cuts = pyo.ConstraintList(doc="a loop whose support splits must leave each piece")
         # --- loop visits -----------------------------------------------------
         acc = [i for i in N if g.node_product(i) in prod.accepting]
         b.accepting_visit = pyo.Constraint(expr=sum(b.on_loop[i] for i in acc) >= 1)
@@ -170,6 +175,8 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
             [(v, e) for v in PV for e in pin[v]], rule=lambda b, v, e: b.prefix_visit[v] >= b.prefix_used[e])
         b.prefix_visit_only_if_entered = pyo.Constraint(
             PV, rule=lambda b, v: b.prefix_visit[v] <= start(b, v) + sum(b.prefix_used[e] for e in pin[v]))
+        # the prefix keeps its flow in both modes: lazy cuts on it converge slowly (a cheap detached
+        # cycle collecting an observable AP is cut one at a time), the flow is cheap here
         pcap = max(1, nprod)
         b.prefix_conn_flow = pyo.Var(PE, within=pyo.NonNegativeReals, bounds=(0, pcap))
         b.prefix_conn_on_support = pyo.Constraint(PE, rule=lambda b, e: b.prefix_conn_flow[e] <= pcap * b.prefix_used[e])
@@ -334,20 +341,22 @@ def nogood_terms(m: pyo.ConcreteModel, run: str, g: LoopGraph, counts: dict[int,
     return terms
 
 
-def observation_period_terms(m: pyo.ConcreteModel, observed: frozenset[str], period: int) -> list[Any]:
-    """Terms whose sum is ≥ 1 exactly when ``(E, P)`` differs from ``(observed, period)``.
+def observation_period_terms(m: pyo.ConcreteModel, observed: frozenset[str], period: int,
+                             upto: int | None = None) -> list[Any]:
+    """Terms whose sum is ≥ 1 exactly when ``E ≠ observed`` or ``P ∉ [period, upto]``.
 
-    ``P ≠ period`` is ``below + above`` with ``below ⇒ P ≤ period-1`` and
-    ``above ⇒ P ≥ period+1``: only that one pair is excluded.
+    ``P ∉ [period, upto]`` is ``below + above`` with ``below ⇒ P ≤ period-1`` and
+    ``above ⇒ P ≥ upto+1`` (``upto`` defaults to ``period``: one pair).
     """
     pmax = int(m.period.ub)
+    upto = period if upto is None else upto
     below, above = m.cut_vars.add(), m.cut_vars.add()
     if period > 1:
         m.cuts.add(m.period <= period - 1 + (pmax - period + 1) * (1 - below))
     else:
         below.fix(0)
-    if period < pmax:
-        m.cuts.add(m.period >= (period + 1) * above)
+    if upto < pmax:
+        m.cuts.add(m.period >= (upto + 1) * above)
     else:
         above.fix(0)
     terms: list[Any] = [below, above]
@@ -368,6 +377,33 @@ def add_nogood(m: pyo.ConcreteModel, parts: list[tuple[str, LoopGraph, dict[int,
     m.cuts.add(sum(terms) >= 1)
 
 
-def add_observation_period_nogood(m: pyo.ConcreteModel, observed: frozenset[str], period: int) -> None:
-    """Cut off every solution with ``E = observed`` and ``P = period`` (no decoy has them)."""
-    m.cuts.add(sum(observation_period_terms(m, observed, period)) >= 1)
+def add_observation_period_nogood(m: pyo.ConcreteModel, observed: frozenset[str], period: int,
+                                  upto: int | None = None) -> None:
+    """Cut off every solution with ``E = observed`` and ``period ≤ P ≤ upto`` (no decoy has them)."""
+    m.cuts.add(sum(observation_period_terms(m, observed, period, upto)) >= 1)
+
+
+def add_connectivity_cuts(m: pyo.ConcreteModel, run: str, g: LoopGraph) -> int:
+    """Lazy loop connectivity: cut the incumbent's split loop support; return how many cuts.
+
+    For a piece ``S`` of the support and nodes ``i ∈ S``, ``j`` in another piece,
+    ``Σ_{e leaving S} loop_used[e] ≥ on_loop[i] + on_loop[j] − 1``: every connected closed walk
+    through ``i`` and ``j`` leaves ``S``, so the cut is exact (it removes only split supports).
+    """
+    import networkx as nx
+
+    b = getattr(m, run)
+    added = 0
+    und = nx.Graph()
+    for e in range(g.num_edges):
+        if pyo.value(b.loop_count[e]) > 0.5:
+            und.add_edge(*g.edges[e])
+    pieces = [set(c) for c in nx.connected_components(und)]
+    if len(pieces) > 1:
+        for k, piece in enumerate(pieces):
+            i = min(piece)
+            j = min(pieces[(k + 1) % len(pieces)])
+            leaving = [e for x in piece for e in g.out_edges[x] if g.edges[e][1] not in piece]
+            b.loop_subtour_cuts.add(sum(b.loop_used[e] for e in leaving) >= b.on_loop[i] + b.on_loop[j] - 1)
+            added += 1
+    return added

@@ -1,11 +1,17 @@
 """``method="milp"``: the main engine (docs/formulation.md).
 
-Loop: build the model for a clock bound ``J_max`` (starting at the
-unconstrained optimum ``J*``, a lower bound), solve, decode both loops by a
-circuit search, certify, and on failure add a cut that removes only what no
-ordering can realise; if the model is infeasible, raise ``J_max`` (doubling, up
-to ``max_period``).  A plan with ``J_rho = J*`` is globally optimal; otherwise
-optimality holds within ``max_period`` (reported in ``Result.bounds``).
+Default (``formulation="lazy"``): a master MILP over the plan rho alone (clock-lifted
+loop, so ``J_rho`` is linear; prefix; observed set ``E``; period ``P``) proposes the
+lexicographically best rho; rho's support is decoded by a circuit search; a decoy
+*oracle* then decides exactly whether any decoy xi has rho's ``(E, P)`` (relaxed model,
+single-visit witness, exact clock model — each a small MILP with ``E`` and ``P``
+fixed).  If none does, that ``(E, P)`` pair is cut from the master and it is
+re-solved.  Period levels start small and double up to ``max_period``; rho's clock
+bound starts at the unconstrained optimum ``J*`` (a lower bound).  A plan with
+``J_rho = J*`` is globally optimal; otherwise optimality holds within ``max_period``
+(reported in ``Result.bounds``).  Every plan is certified; one that fails is cut.
+``formulation="decomposed"`` keeps a relaxed xi in the master; ``"monolithic"`` is
+the one-model scheme with decoy clock copies (kept for comparisons).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from milp_opacity.errors import OptionError, UnsupportedError
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
+    add_connectivity_cuts,
     add_nogood,
     add_observation_period_nogood,
     build_model,
@@ -71,8 +78,8 @@ class _State:
     model_stats: dict[str, Any] = field(default_factory=dict)
     levels: list[dict[str, Any]] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
-    # decomposed formulation: (E, P) pairs proven to have no decoy, and the oracle's answers
-    ep_cuts: list[tuple[frozenset[str], int]] = field(default_factory=list)
+    # lazy / decomposed formulations: (E, P) pairs proven to have no decoy, and the oracle's answers
+    ep_cuts: list[tuple[frozenset[str], int, int]] = field(default_factory=list)  # (E, P_lo, P_hi)
     decoys: dict[tuple[frozenset[str], int], tuple[Lasso, str] | None] = field(default_factory=dict)
     oracle_calls: int = 0
     other_cuts: int = 0  # cuts not kept in ``cuts``: the oracle's own, (E, P) and rho-for-(E, P) cuts
@@ -90,6 +97,7 @@ class _OracleAnswer:
     outcome: str  # "found" | "none" | "time_limit" | "iterations" | "error"
     decoy: Lasso | None = None
     gamma: str | None = None
+    upto: int | None = None  # "none": no decoy with this E and any period in [P, upto]
 
 
 def _edge_keys(g: LoopGraph) -> list[tuple[Any, Any]]:
@@ -126,6 +134,7 @@ def solve_milp(
     write_model: str | None = None,
     decoy_clocks: bool = True,
     formulation: str = "lazy",
+    connectivity: str = "cuts",
 ) -> Result:
     """Opaque-optimal plan from the MILP; see the module docstring for the exactness contract."""
     t_start = time.perf_counter()
@@ -138,6 +147,8 @@ def solve_milp(
             raise OptionError(f"{name} must be a positive integer, got {val!r}")
     if max_iterations < 1:
         raise OptionError(f"max_iterations must be >= 1, got {max_iterations!r}")
+    if connectivity not in ("cuts", "flow"):
+        raise OptionError(f"connectivity must be one of cuts, flow; got {connectivity!r}")
     if formulation not in FORMULATIONS:
         raise OptionError(f"formulation must be one of {', '.join(FORMULATIONS)}; got {formulation!r}")
     opt = make_solver(solver, time_limit=time_limit, mip_gap=mip_gap, threads=threads, verbose=verbose)
@@ -157,6 +168,7 @@ def solve_milp(
     prod = build_product(instance, instance.mission)
     bounds_base = dict(max_multiplicity=max(1, prod.automaton.num_states),
                        max_prefix_repeats=len(instance.observable) + 1)  # type: ignore[arg-type]
+    bounds_kw: dict[str, Any] = dict(bounds_base, connectivity=connectivity)
     gap_cap = min(pmax, max_gap) if max_gap is not None else pmax
     st = _State()
     xi_graph = plain_loop_graph(prod)
@@ -169,12 +181,12 @@ def solve_milp(
     stop = False
     proven_level = 0
     prev_level: int | None = None
-    oracle: Callable[[frozenset[str], int], _OracleAnswer] | None = None
+    oracle: Callable[[frozenset[str], int, int], _OracleAnswer] | None = None
     if formulation != "monolithic":
         ts_prod = build_product(instance, "true")
 
-        def oracle(observed: frozenset[str], period: int) -> _OracleAnswer:
-            return _decoy_oracle(instance, prod, ts_prod, xi_graph, bounds_base, observed, period, opt, solver, st,
+        def oracle(observed: frozenset[str], period: int, top: int) -> _OracleAnswer:
+            return _decoy_oracle(instance, prod, ts_prod, xi_graph, bounds_kw, observed, period, top, opt, solver, st,
                                  verbose, t_start, time_limit, max_iterations, decode_budget)
     for plevel in _period_levels(int(j_star), pmax):
         # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
@@ -208,14 +220,14 @@ def solve_milp(
                 graphs["xi_pi"] = lifted_loop_graph(ts_prod, plevel)
                 for gam in instance.decoys:  # type: ignore[union-attr]
                     graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, plevel, ap=gam)
-            bounds = ModelBounds(max_period=plevel, max_gap=jmax or plevel, **bounds_base)
+            bounds = ModelBounds(max_period=plevel, max_gap=jmax or plevel, **bounds_kw)
             model, mmap = build_model(instance, prod, graphs, bounds)
             keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
             for cut in st.cuts:
                 _apply_cut(model, graphs, keys, cut)
-            for observed, period in st.ep_cuts:
-                if period <= plevel:
-                    add_observation_period_nogood(model, observed, period)
+            for observed, lo, hi in st.ep_cuts:
+                if lo <= plevel:
+                    add_observation_period_nogood(model, observed, lo, min(hi, plevel))
             st.build_time += time.perf_counter() - tb
             st.model_stats = _model_stats(model) | {
                 "rho_lifted_nodes": graphs["rho"].num_nodes if "rho" in graphs else 0,
@@ -367,7 +379,7 @@ def _apply_cut(model: pyo.ConcreteModel, graphs: dict[str, LoopGraph], keys: dic
 def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any, graphs: dict[str, LoopGraph],
               opt: Any, solver: str, st: _State, verbose: bool, t_start: float, time_limit: float | None,
               max_iterations: int, decode_budget: int,
-              oracle: Callable[[frozenset[str], int], _OracleAnswer] | None = None,
+              oracle: Callable[[frozenset[str], int, int], _OracleAnswer] | None = None,
               split: bool = False) -> tuple[str, Plan | None]:
     """Solve, decode, certify, cut; repeat until a certified plan, infeasibility or a limit.
 
@@ -399,6 +411,11 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
             return "time_limit", None
         if out.status == "error" or out.objective is None:
             return "error", None
+        conn_cuts = sum(add_connectivity_cuts(model, r, graphs[r]) for r in ("rho", "xi") if r in graphs)
+        if conn_cuts:
+            st.other_cuts += conn_cuts
+            st.log.append(f"  {conn_cuts} connectivity cut(s): a loop support split into pieces")
+            continue
         period = int(round(pyo.value(model.period)))
         decoded: dict[str, tuple[Lasso, str | None] | None] = {}
         cut_now: list[_Cut] = []
@@ -426,15 +443,16 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
                         cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in cc.items()}, mm))
             decoded[run] = None if lasso is None else (lasso, gamma)
         if oracle is not None and not cut_now and decoded.get("xi") is None:
-            ans = oracle(observed, period)
+            ans = oracle(observed, period, int(model.period.ub))
             if ans.outcome == "found":
                 decoded["xi"], oracle_used = (ans.decoy, ans.gamma), True  # type: ignore[assignment]
             elif ans.outcome == "none":
-                add_observation_period_nogood(model, observed, period)
+                hi = ans.upto if ans.upto is not None else period
+                add_observation_period_nogood(model, observed, period, min(hi, int(model.period.ub)))
                 st.other_cuts += 1
-                if (observed, period) not in st.ep_cuts:
-                    st.ep_cuts.append((observed, period))
-                st.log.append(f"  cut (E, P) = ({', '.join(sorted(observed)) or '∅'}; {period}): no decoy has them")
+                if (observed, period, hi) not in st.ep_cuts:
+                    st.ep_cuts.append((observed, period, hi))
+                st.log.append(f"  cut E = {{{', '.join(sorted(observed))}}}, {period} ≤ P ≤ {hi}: no decoy has them")
                 continue
             else:
                 return ans.outcome, None
@@ -531,10 +549,13 @@ def _solve_by_multiplicity(opt: Any, solver: str, model: pyo.ConcreteModel, verb
                         None if best is None else best.bound, nodes, log_text)
 
 
-def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, int],
-                  observed: frozenset[str], period: int, opt: Any, solver: str, st: _State, verbose: bool,
+def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
+                  observed: frozenset[str], period: int, top: int, opt: Any, solver: str, st: _State, verbose: bool,
                   t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> _OracleAnswer:
     """Is there a decoy xi with ``E(xi) = observed`` and ``P(xi) = period``?  Exact, cached.
+
+    A "none" may cover a whole interval ``period ≤ P ≤ upto`` (``upto ≤ top``, the
+    master's period bound), found by the relaxed model at no extra cost.
 
     The decoy-only model with both fixed, ratio condition (5) on exact clock copies of one
     period (clock bound = ``period``, so no bound is involved), solved to feasibility by the
@@ -544,11 +565,14 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     if key in st.decoys:
         hit = st.decoys[key]
         return _OracleAnswer("none") if hit is None else _OracleAnswer("found", hit[0], hit[1])
+    for e, lo, hi in st.ep_cuts:
+        if e == observed and lo <= period <= hi:
+            return _OracleAnswer("none", upto=hi)
     t0 = time.perf_counter()
     st.oracle_calls += 1
     sub = _State()
-    answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, opt, solver, sub, verbose, t_start,
-                          time_limit, max_iterations, decode_budget)
+    answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub, verbose,
+                          t_start, time_limit, max_iterations, decode_budget)
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
                   f"{answer.outcome if answer else 'nothing'}")
     if answer is None:
@@ -568,47 +592,62 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     if answer.outcome == "found":
         assert answer.decoy is not None and answer.gamma is not None
         st.decoys[key] = (answer.decoy, answer.gamma)
-    elif answer.outcome == "none":
+    elif answer.outcome == "none" and answer.upto is None:
         st.decoys[key] = None
     return answer
 
 
-def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds_base: dict[str, int],
-                       observed: frozenset[str], period: int) -> tuple[pyo.ConcreteModel, Any]:
-    """The decoy-only model with ``E`` and ``P`` fixed and a feasibility objective."""
-    model, mmap = build_model(inst, prod, graphs, ModelBounds(max_period=period, max_gap=period, **bounds_base))
-    model.period.fix(period)
+def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds_base: dict[str, Any],
+                       observed: frozenset[str], period: int, upto: int | None = None) -> tuple[pyo.ConcreteModel, Any]:
+    """The decoy-only model with ``E`` fixed and ``P = period`` (feasibility objective), or, with ``upto``,
+    ``period ≤ P ≤ upto`` minimising ``P``."""
+    top = period if upto is None else upto
+    model, mmap = build_model(inst, prod, graphs, ModelBounds(max_period=top, max_gap=top, **bounds_base))
+    if upto is None:
+        model.period.fix(period)
+    else:
+        model.period.setlb(period)
     for a in model.observed:
         model.observed[a].fix(1 if a in observed else 0)
     model.objective.deactivate()
-    model.decoy_feasibility = pyo.Objective(expr=model.xi.prefix_cost, sense=pyo.minimize)
+    model.decoy_feasibility = pyo.Objective(expr=model.xi.prefix_cost if upto is None else model.period,
+                                            sense=pyo.minimize)
     return model, mmap
 
 
-def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, int],
-                 observed: frozenset[str], period: int, opt: Any, solver: str, sub: _State, verbose: bool,
+def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
+                 observed: frozenset[str], period: int, top: int, opt: Any, solver: str, sub: _State, verbose: bool,
                  t_start: float, time_limit: float | None, max_iterations: int,
                  decode_budget: int) -> _OracleAnswer | None:
     """Cheap answers first: no clocks at all.
 
-    1. Without condition (5) the model is a relaxation: infeasible ⇒ no decoy (exact "none").
+    1. Without condition (5) the model is a relaxation: its least period ``P₁ ≥ P`` (E fixed)
+       means no decoy has this ``E`` and a period in ``[P, P₁ - 1]`` (all of ``[P, top]``
+       if it is infeasible) — an exact "none" for a whole interval.
     2. With one π-position and one γ-position per period, ``J_xi(π) = J_xi(γ) = P`` (k = 1):
        condition (5) holds by itself, so a decoded solution is a decoy (exact "found").
     Otherwise (``None``) the exact clock model decides.
     """
     tb = time.perf_counter()
-    model, mmap = _fixed_decoy_model(inst, prod, {"xi": xi_graph}, bounds_base, observed, period)
+    model, mmap = _fixed_decoy_model(inst, prod, {"xi": xi_graph}, bounds_base, observed, period, upto=top)
     sub.build_time += time.perf_counter() - tb
     left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
     ts = time.perf_counter()
-    out = run_solver(opt, solver, model, verbose=verbose, time_limit=left)
+    out = _solve_by_multiplicity(opt, solver, model, verbose, left)
     sub.solve_time += time.perf_counter() - ts
     sub.iterations += 1
-    sub.log.append(f"relaxed decoy (no ratio): {out.status}")
     if out.status == "infeasible":
-        return _OracleAnswer("none")
-    if out.status in ("time_limit", "error"):
-        return _OracleAnswer(out.status)
+        sub.log.append(f"relaxed decoy (no ratio): none with {period} ≤ P ≤ {top}")
+        return _OracleAnswer("none", upto=top)
+    if out.status != "optimal":
+        return _OracleAnswer("time_limit" if "time_limit" in out.status else "error")
+    least = int(round(pyo.value(model.period)))
+    sub.log.append(f"relaxed decoy (no ratio): least period ≥ {period} is {least}")
+    if least > period:
+        return _OracleAnswer("none", upto=least - 1)
+    model.period.fix(period)
+    model.decoy_feasibility.deactivate()
+    model.decoy_witness = pyo.Objective(expr=model.xi.prefix_cost, sense=pyo.minimize)
     pc = model.xi.period_count
     pi_in = [te for te in pc if inst.optimize in inst.label(te[1])]
     model.single_pi_visit = pyo.Constraint(expr=sum(pc[te] for te in pi_in) == 1)
@@ -631,7 +670,7 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
     return None
 
 
-def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, int],
+def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
                  observed: frozenset[str], period: int, opt: Any, solver: str, sub: _State, verbose: bool,
                  t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> _OracleAnswer:
     """The exact decoy model: condition (5) on clock copies of one period (clock bound = ``period``)."""
