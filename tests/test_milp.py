@@ -143,3 +143,10 @@ def test_default_method_follows_the_observation_model(case_study: mo.Instance) -
     assert r.method == "reference" and "chosen by default" in r.message
     assert r.status == Status.OPTIMAL and r.plan is not None and r.plan.J_rho == 8
     assert mo.solve(case_study).method == "milp"
+
+
+def test_thread_counts_can_change_within_one_process(case_study: mo.Instance) -> None:
+    """HiGHS keeps one thread scheduler per process; a different ``threads`` later must still solve."""
+    for threads in (None, 1, 2, 1):
+        r = mo.solve(case_study, method="milp", threads=threads)
+        assert r.status == Status.OPTIMAL, (threads, r.message)

@@ -48,6 +48,26 @@ class SolveOutcome:
     log: str
 
 
+_HIGHS_SCHEDULER: list[int | None] = []  # thread count HiGHS's process-wide scheduler was started with
+
+
+def _highs_thread_scheduler(threads: int | None) -> None:
+    """Restart HiGHS's process-wide thread scheduler when the thread count changes.
+
+    HiGHS starts one scheduler per process on its first solve and refuses a later
+    ``threads`` that differs ("the scheduler has already been initialized"), which
+    made a ``threads=1`` solve after a default one fail with a solver error.
+    """
+    if _HIGHS_SCHEDULER and _HIGHS_SCHEDULER[0] == threads:
+        return
+    if _HIGHS_SCHEDULER:
+        import highspy
+
+        highspy.Highs.resetGlobalScheduler(True)
+        _HIGHS_SCHEDULER.clear()
+    _HIGHS_SCHEDULER.append(threads)
+
+
 def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads: int | None, verbose: bool) -> Any:
     if name not in BACKENDS:
         raise OptionError(f"unknown solver {name!r}; known: {', '.join(BACKENDS)} (installed here: "
@@ -66,6 +86,7 @@ def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads:
             opt.config.time_limit = time_limit
         if threads:
             hopts["threads"] = threads
+        _highs_thread_scheduler(threads)
         opt.highs_options = hopts
     elif name == "cbc":
         opt.options["ratioGap"] = mip_gap

@@ -1,0 +1,95 @@
+"""The MILP's lazy cuts in isolation: each removes what it claims and nothing a real run needs."""
+
+from __future__ import annotations
+
+import pyomo.environ as pyo
+import pytest
+
+import milp_opacity as mo
+from milp_opacity.formulation.lifted import lifted_loop_graph, plain_loop_graph
+from milp_opacity.formulation.milp_model import (
+    ModelBounds,
+    add_connectivity_cuts,
+    add_observation_period_nogood,
+    build_model,
+)
+from milp_opacity.product.product import build_product
+from milp_opacity.solvers.backends import make_solver, run_solver
+from milp_opacity.ts.families import family
+
+
+def _bounds(inst: mo.Instance, prod, pmax: int, gap: int) -> ModelBounds:  # type: ignore[no-untyped-def]
+    return ModelBounds(max_period=pmax, max_gap=gap, max_multiplicity=prod.automaton.num_states,
+                       max_prefix_repeats=len(inst.observable) + 1)
+
+
+def _set_loop(model: pyo.ConcreteModel, g, cycles: list[list[str]]) -> None:  # type: ignore[no-untyped-def]
+    """Give xi's loop the edge counts of the given TS cycles (first matching product edges)."""
+    b = model.xi
+    for e in range(g.num_edges):
+        b.loop_count[e].set_value(0)
+        b.loop_used[e].set_value(0)
+    for i in range(g.num_nodes):
+        b.on_loop[i].set_value(0)
+    for cyc in cycles:
+        for a, c in zip(cyc, cyc[1:] + cyc[:1], strict=True):
+            e = next(e for e, (x, y) in enumerate(g.edges)
+                     if g.product.ts_state(g.node_product(x)) == a and g.product.ts_state(g.node_product(y)) == c
+                     and pyo.value(b.loop_count[e]) == 0)
+            b.loop_count[e].set_value(1)
+            b.loop_used[e].set_value(1)
+            b.on_loop[g.edges[e][0]].set_value(1)
+            b.on_loop[g.edges[e][1]].set_value(1)
+
+
+def _violated(cons: pyo.ConstraintList) -> int:
+    def bad(c) -> bool:  # type: ignore[no-untyped-def]
+        v = pyo.value(c.body)
+        return (c.lb is not None and v < c.lb - 1e-9) or (c.ub is not None and v > c.ub + 1e-9)
+
+    return sum(1 for c in cons.values() if bad(c))
+
+
+def test_connectivity_cut_separates_a_split_loop_and_spares_a_connected_one() -> None:
+    inst = family("case_copies", 2)
+    prod = build_product(inst, inst.mission)
+    g = plain_loop_graph(prod)
+    model, _ = build_model(inst, prod, {"xi": g}, _bounds(inst, prod, 16, 16))
+    a = [q for q in inst.states if inst.label(q) == frozenset({"upload"})]
+    hubs = [q for q in inst.states if any(t in a for t in inst.successors[q]) and not inst.label(q)]
+    # two disjoint copies of the cycle hub -> upload -> hub
+    cycles = [[h, next(t for t in inst.successors[h] if t in a)] for h in hubs[:2]]
+    _set_loop(model, g, cycles)
+    assert add_connectivity_cuts(model, "xi", g) == 2
+    assert _violated(model.xi.loop_subtour_cuts) >= 1
+    _set_loop(model, g, cycles[:1])  # one piece: the same cuts must hold
+    assert _violated(model.xi.loop_subtour_cuts) == 0
+    assert add_connectivity_cuts(model, "xi", g) == 0
+
+
+@pytest.mark.parametrize(("upto", "expected_period"), [(None, 6), (7, 8)])
+def test_observation_period_cut_removes_exactly_its_interval(case_study: mo.Instance, upto: int | None,
+                                                            expected_period: int) -> None:
+    """rho alone (J <= 4): P = 4 is best; cutting E = {gather, upload} with P = 4 leaves P = 6, with 4..7 leaves 8."""
+    prod = build_product(case_study, case_study.mission)
+    g = lifted_loop_graph(prod, 4)
+    model, _ = build_model(case_study, prod, {"rho": g}, _bounds(case_study, prod, 16, 4))
+    opt = make_solver("highs", time_limit=30, mip_gap=0, threads=1, verbose=False)
+    assert run_solver(opt, "highs", model, verbose=False, time_limit=30).status == "optimal"
+    assert round(pyo.value(model.period)) == 4
+    add_observation_period_nogood(model, frozenset({"gather", "upload"}), 4, upto)
+    assert run_solver(opt, "highs", model, verbose=False, time_limit=30).status == "optimal"
+    assert round(pyo.value(model.period)) == expected_period
+
+
+def test_connectivity_modes_agree(case_study: mo.Instance) -> None:
+    for inst in (case_study, family("case_copies", 2), family("road", 5, 0)):
+        a = mo.solve(inst, method="milp", connectivity="cuts")
+        b = mo.solve(inst, method="milp", connectivity="flow")
+        assert a.status == b.status == mo.Status.OPTIMAL
+        assert (a.plan.J_rho, a.plan.period) == (b.plan.J_rho, b.plan.period)
+
+
+def test_bad_connectivity_is_refused(case_study: mo.Instance) -> None:
+    with pytest.raises(mo.OptionError, match="cuts, flow"):
+        mo.solve(case_study, method="milp", connectivity="subtours")
