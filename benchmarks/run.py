@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import multiprocessing as mp
@@ -417,6 +418,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="start --out afresh if it exists")
     ap.add_argument("--filter", default=None, help="only run ids containing this text")
     ap.add_argument("--list", action="store_true", help="print the run ids and exit")
+    ap.add_argument("--no-early-stop", action="store_true",
+                    help="run every size even after a group's consecutive failures (costs time; finds non-monotone reach)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     args = ap.parse_args(argv)
     suite = get_suite(args.suite)
@@ -427,6 +430,8 @@ def main(argv: list[str] | None = None) -> int:
         tasks = with_time_limit(tasks, args.time_limit)
     if args.filter:
         tasks = [t for t in tasks if args.filter in t.run_id]
+    if args.no_early_stop:
+        tasks = [dataclasses.replace(t, stop_after=None) for t in tasks]
     if args.list:
         for t in tasks:
             print(t.run_id)

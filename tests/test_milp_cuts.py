@@ -91,5 +91,5 @@ def test_connectivity_modes_agree(case_study: mo.Instance) -> None:
 
 
 def test_bad_connectivity_is_refused(case_study: mo.Instance) -> None:
-    with pytest.raises(mo.OptionError, match="cuts, flow"):
+    with pytest.raises(mo.OptionError, match="mixed, cuts, flow"):
         mo.solve(case_study, method="milp", connectivity="subtours")

@@ -103,7 +103,7 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         b.one_root = pyo.Constraint(expr=sum(b.root[i] for i in N) == 1)
         b.root_on_loop = pyo.Constraint(N, rule=lambda b, i: b.root[i] <= b.on_loop[i])
         cap = max(1, g.num_nodes - 1)
-        if bounds.connectivity == "flow":
+        if bounds.connectivity == "flow" or (bounds.connectivity == "mixed" and run == "rho"):
             b.conn_flow = pyo.Var(E, within=pyo.NonNegativeReals, bounds=(0, cap), doc="connectivity commodity")
             b.conn_flow_on_support = pyo.Constraint(E, rule=lambda b, e: b.conn_flow[e] <= cap * b.loop_used[e])
             b.connectivity = pyo.Constraint(N, rule=lambda b, i: sum(b.conn_flow[e] for e in g.in_edges[i])

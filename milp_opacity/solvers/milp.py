@@ -87,6 +87,7 @@ class _State:
 
 
 FORMULATIONS = ("lazy", "decomposed", "monolithic")
+CONNECTIVITY = ("mixed", "cuts", "flow")  # mixed: flow for rho's loop, lazy cuts for the decoy's
 QUICK_DECOY_ITERATIONS = 3  # solves the single-visit witness search may take before the exact model decides
 
 
@@ -134,7 +135,7 @@ def solve_milp(
     write_model: str | None = None,
     decoy_clocks: bool = True,
     formulation: str = "lazy",
-    connectivity: str = "cuts",
+    connectivity: str = "mixed",
 ) -> Result:
     """Opaque-optimal plan from the MILP; see the module docstring for the exactness contract."""
     t_start = time.perf_counter()
@@ -147,8 +148,8 @@ def solve_milp(
             raise OptionError(f"{name} must be a positive integer, got {val!r}")
     if max_iterations < 1:
         raise OptionError(f"max_iterations must be >= 1, got {max_iterations!r}")
-    if connectivity not in ("cuts", "flow"):
-        raise OptionError(f"connectivity must be one of cuts, flow; got {connectivity!r}")
+    if connectivity not in CONNECTIVITY:
+        raise OptionError(f"connectivity must be one of {', '.join(CONNECTIVITY)}; got {connectivity!r}")
     if formulation not in FORMULATIONS:
         raise OptionError(f"formulation must be one of {', '.join(FORMULATIONS)}; got {formulation!r}")
     opt = make_solver(solver, time_limit=time_limit, mip_gap=mip_gap, threads=threads, verbose=verbose)
