@@ -23,10 +23,10 @@ def _fits_reference(plan: mo.Plan) -> bool:
     return all(len(r.loop) <= L and len(r.prefix) <= PREFIX for r in (plan.rho, plan.xi))
 
 
-def check(seed: int, n_states: int, formulation: str = "lazy") -> str:
+def check(seed: int, n_states: int, formulation: str = "lazy", **options: object) -> str:
     inst = random_instance(seed, n_states=n_states, observation="set")
     ref = mo.solve(inst, method="reference", max_prefix_steps=PREFIX, max_loop_steps=L, price_of_opacity=False)
-    mil = mo.solve(inst, method="milp", max_period=L, price_of_opacity=False, formulation=formulation)
+    mil = mo.solve(inst, method="milp", max_period=L, price_of_opacity=False, formulation=formulation, **options)
     assert mil.status in (mo.Status.OPTIMAL, mo.Status.INFEASIBLE), (seed, mil.status, mil.message)
     if mil.plan is not None:
         assert mil.certificate is not None and mil.certificate.ok
@@ -81,3 +81,8 @@ def test_other_formulations_match_reference(seed: int, formulation: str) -> None
 @pytest.mark.parametrize("seed", range(3000, 3040))
 def test_milp_matches_reference_6_states(seed: int) -> None:
     check(seed, 6)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_unsplit_lazy_master_matches_reference(seed: int) -> None:
+    check(seed, 4, split_multiplicity=False, connectivity="flow")

@@ -150,3 +150,9 @@ def test_thread_counts_can_change_within_one_process(case_study: mo.Instance) ->
     for threads in (None, 1, 2, 1):
         r = mo.solve(case_study, method="milp", threads=threads)
         assert r.status == Status.OPTIMAL, (threads, r.message)
+
+
+@pytest.mark.parametrize("split", [True, False])
+def test_multiplicity_split_is_only_a_speed_choice(case_study: mo.Instance, split: bool) -> None:
+    r = mo.solve(case_study, method="milp", split_multiplicity=split)
+    assert r.status == Status.OPTIMAL and (r.plan.J_rho, r.plan.period) == (4, 8)

@@ -136,6 +136,7 @@ def solve_milp(
     decoy_clocks: bool = True,
     formulation: str = "lazy",
     connectivity: str = "mixed",
+    split_multiplicity: bool = True,
 ) -> Result:
     """Opaque-optimal plan from the MILP; see the module docstring for the exactness contract."""
     t_start = time.perf_counter()
@@ -239,7 +240,8 @@ def solve_milp(
                 model.write(str(Path(write_model)), io_options={"symbolic_solver_labels": True})
                 written = True
             outcome, plan = _cut_loop(instance, prod, model, mmap, graphs, opt, solver, st, verbose, t_start,
-                                      time_limit, max_iterations, decode_budget, oracle, split=formulation == "lazy")
+                                      time_limit, max_iterations, decode_budget, oracle,
+                                      split=formulation == "lazy" and split_multiplicity)
             st.levels.append({"max_period": plevel, "max_gap": jmax if jmax is not None else "decoy only",
                               "outcome": outcome})
             if jmax is None:
