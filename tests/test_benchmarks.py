@@ -156,3 +156,13 @@ def test_tiny_suite_end_to_end(tmp_path: Path) -> None:
     assert report.main([str(out), "--out-dir", str(out_dir), "--no-plots"]) == 0
     text = (out_dir / "report.md").read_text()
     assert "milp" in text and "enumeration" in text
+
+
+def test_model_pieces_script_prints_and_writes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from benchmarks import model_pieces
+
+    out = tmp_path / "pieces.csv"
+    assert model_pieces.main(["--only", "connectivity", "--time-limit", "2", "--csv", str(out)]) == 0
+    assert "| connectivity | grid n=6 s0 |" in capsys.readouterr().out
+    rows = out.read_text().splitlines()
+    assert rows[0].startswith("experiment,") and len(rows) == 3

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import networkx as nx
 import pyomo.environ as pyo
 
 from milp_opacity.formulation.lifted import LoopGraph
@@ -390,8 +391,6 @@ def add_connectivity_cuts(m: pyo.ConcreteModel, run: str, g: LoopGraph) -> int:
     ``Σ_{e leaving S} loop_used[e] ≥ on_loop[i] + on_loop[j] − 1``: every connected closed walk
     through ``i`` and ``j`` leaves ``S``, so the cut is exact (it removes only split supports).
     """
-    import networkx as nx
-
     b = getattr(m, run)
     added = 0
     und = nx.Graph()
