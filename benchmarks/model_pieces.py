@@ -48,8 +48,7 @@ def multiplicity_rows(time_limit: float) -> list[dict[str, Any]]:
     nb = prod.automaton.num_states
     rows = []
     for variant in ["one-hot"] + [f"m = {k}" for k in range(1, nb + 1)]:
-        bounds = ModelBounds(max_period=72, max_gap=36, max_multiplicity=nb,
-                             max_prefix_repeats=len(inst.observable) + 1, connectivity="flow")
+        bounds = ModelBounds(max_period=72, max_gap=36, max_multiplicity=nb, connectivity="flow")
         model, _ = build_model(inst, prod, {"rho": lifted_loop_graph(prod, 36)}, bounds)
         if variant != "one-hot":
             _fix_multiplicity(model.rho, int(variant.split()[-1]))
@@ -63,7 +62,7 @@ def connectivity_rows(time_limit: float) -> list[dict[str, Any]]:
     """grid n=6 s0, relaxed decoy, E = {gather, upload}, 12 <= P <= 24, m = 1: loop flow vs none."""
     inst = family("grid", 6, 0)
     prod = build_product(inst, inst.mission)
-    base = dict(max_multiplicity=prod.automaton.num_states, max_prefix_repeats=len(inst.observable) + 1)
+    base = dict(max_multiplicity=prod.automaton.num_states)
     rows = []
     for mode in ("flow", "cuts"):
         model, _ = _fixed_decoy_model(inst, prod, {"xi": plain_loop_graph(prod)}, dict(base, connectivity=mode),

@@ -93,8 +93,8 @@ def test_write_model_names_the_formulation(case_study: mo.Instance, tmp_path: py
     path = tmp_path / "model.lp"  # type: ignore[operator]
     mo.solve(case_study, method="milp", write_model=str(path), formulation=formulation)
     text = path.read_text()
-    names = ["flow_conservation", "prefix_connectivity", "observed_by_loop", "period_weight_is_P",
-             "J_rho_covers_gaps", "prefix_conservation"]
+    names = ["flow_conservation", "prefix_choice", "observed_by_loop", "period_weight_is_P",
+             "J_rho_covers_gaps", "one_prefix", "observed_by_prefix"]
     if formulation != "lazy":  # the lazy master has rho only; the decoy lives in the oracle's models
         names.append("xi_visits_decoy")
     if formulation == "monolithic":

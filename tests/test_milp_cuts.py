@@ -19,8 +19,7 @@ from milp_opacity.ts.families import family
 
 
 def _bounds(inst: mo.Instance, prod, pmax: int, gap: int) -> ModelBounds:  # type: ignore[no-untyped-def]
-    return ModelBounds(max_period=pmax, max_gap=gap, max_multiplicity=prod.automaton.num_states,
-                       max_prefix_repeats=len(inst.observable) + 1)
+    return ModelBounds(max_period=pmax, max_gap=gap, max_multiplicity=prod.automaton.num_states)
 
 
 def _set_loop(model: pyo.ConcreteModel, g, cycles: list[list[str]]) -> None:  # type: ignore[no-untyped-def]

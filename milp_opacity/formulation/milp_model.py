@@ -1,9 +1,10 @@
 """The Pyomo model of the opaque-planning MILP (set observation model).
 
 Two runs share the model: ``rho`` (the plan) and ``xi`` (the decoy).  Each has
-a *loop* (an integer circulation on a :class:`LoopGraph`, connected by a
-single-commodity flow from a chosen root) and a *prefix* (an integer walk on
-the product from an initial state to the loop, connected from its start).
+a *loop* (an integer circulation on a :class:`LoopGraph`, kept one closed walk
+by a connectivity flow or lazy subtour cuts) and a *prefix*, one row of the
+cheapest-prefix table (:mod:`milp_opacity.formulation.prefix_table`: entry state
+on the loop, observable propositions shown, cost).
 They are coupled by the observed set ``E`` (one binary per observable
 proposition) and the period ``P``: loop weight ``= m · P`` with the product
 multiplicity ``m`` chosen by binaries (a product loop may go round the TS loop
@@ -24,6 +25,7 @@ import networkx as nx
 import pyomo.environ as pyo
 
 from milp_opacity.formulation.lifted import LoopGraph
+from milp_opacity.formulation.prefix_table import PrefixTable, prefix_table
 from milp_opacity.product.product import Product
 from milp_opacity.ts.instance import Instance
 
@@ -35,9 +37,8 @@ class ModelBounds:
     max_period: int  # P ≤ max_period
     max_gap: int  # J_rho ≤ max_gap (the clock bound of rho's lifted graph)
     max_multiplicity: int  # product loop = TS loop repeated m ≤ this many times (|B| makes it exact)
-    max_prefix_repeats: int  # a prefix edge is used at most this often (|Π_o|+1 makes it exact)
     # how each loop is kept one closed walk: "cuts" (lazy subtour cuts added after a solve, see
-    # add_connectivity_cuts) or "flow" (a single-commodity flow in the model); prefixes always use a flow
+    # add_connectivity_cuts) or "flow" (a single-commodity flow in the model); "mixed": flow for rho
     connectivity: str = "cuts"
 
 
@@ -50,6 +51,7 @@ class ModelMap:
     graphs: dict[str, LoopGraph]
     bounds: ModelBounds
     weights: tuple[int, int]  # (K_J, K_P): objective = K_J*J_rho + K_P*P + prefix_cost_rho
+    prefixes: PrefixTable | None = None  # the rows prefix_choice picks from (their walks decode the prefix)
     cuts: int = 0
     stats: dict[str, Any] = field(default_factory=dict)
 
@@ -57,21 +59,15 @@ class ModelMap:
 RUNS = ("rho", "xi")
 
 
-def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds: ModelBounds) -> tuple[pyo.ConcreteModel, ModelMap]:
+def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds: ModelBounds,
+                prefixes: PrefixTable | None = None) -> tuple[pyo.ConcreteModel, ModelMap]:
+    """The model over ``graphs`` (keys ``rho``/``xi`` and the decoy's clock copies); ``prefixes``
+    defaults to :func:`prefix_table` of ``prod`` (cached on the product)."""
     m = pyo.ConcreteModel(name=f"opacity_{inst.name}")
     pmax, mult = bounds.max_period, bounds.max_multiplicity
     obs_aps = sorted(inst.observable)  # type: ignore[arg-type]
-    nprod = prod.num_states
-    pedges = prod.edges()
-    pin: list[list[int]] = [[] for _ in range(nprod)]
-    pout: list[list[int]] = [[] for _ in range(nprod)]
-    for j, (a, b) in enumerate(pedges):
-        pout[a].append(j)
-        pin[b].append(j)
-    pw = [prod.weight(a, b) for a, b in pedges]
-    maxout = [max((prod.weight(v, u) for u in prod.succ[v]), default=0) for v in range(nprod)]
-    cmax = bounds.max_prefix_repeats * sum(maxout)
-    k_p = cmax + 1
+    table = prefixes if prefixes is not None else prefix_table(prod)
+    k_p = table.max_cost + 1  # the prefix cost is a table entry, so it never exceeds the largest one
     k_j = (pmax + 1) * k_p
 
     m.period = pyo.Var(within=pyo.PositiveIntegers, bounds=(1, pmax), doc="P: the common minimal period")
@@ -149,53 +145,24 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
                                          - k * b.period_count[te] <= big[te] * (1 - b.multiplicity[k]))
         b.projection_ge = pyo.Constraint(pairs, rule=lambda b, k, *te: sum(b.loop_count[e] for e in over[te])
                                          - k * b.period_count[te] >= -big[te] * (1 - b.multiplicity[k]))
-        # --- prefix: a walk on the product from an initial state to the loop -----
-        PE, PV = range(len(pedges)), range(nprod)
-        ucap_p = bounds.max_prefix_repeats
-        b.prefix_count = pyo.Var(PE, within=pyo.NonNegativeIntegers, bounds=(0, ucap_p), doc="times the prefix uses an edge")
-        b.prefix_used = pyo.Var(PE, within=pyo.Binary)
-        b.prefix_count_needs_used = pyo.Constraint(PE, rule=lambda b, e: b.prefix_count[e] <= ucap_p * b.prefix_used[e])
-        b.prefix_used_needs_count = pyo.Constraint(PE, rule=lambda b, e: b.prefix_used[e] <= b.prefix_count[e])
-        b.prefix_start = pyo.Var(list(prod.initial), within=pyo.Binary, doc="initial product state of the run")
-        b.one_start = pyo.Constraint(expr=sum(b.prefix_start[v] for v in prod.initial) == 1)
-        b.prefix_entry = pyo.Var(loop_products, within=pyo.Binary, doc="where the prefix enters the loop")
-        b.one_entry = pyo.Constraint(expr=sum(b.prefix_entry[v] for v in loop_products) == 1)
-        b.entry_on_loop = pyo.Constraint(loop_products, rule=lambda b, v: b.prefix_entry[v] <= b.product_on_loop[v])
-
-        def start(b: Any, v: int) -> Any:
-            return b.prefix_start[v] if v in prod.initial else 0
-
-        def entry(b: Any, v: int) -> Any:
-            return b.prefix_entry[v] if v in by_product else 0
-
-        b.prefix_conservation = pyo.Constraint(PV, rule=lambda b, v: sum(b.prefix_count[e] for e in pout[v])
-                                               - sum(b.prefix_count[e] for e in pin[v]) == start(b, v) - entry(b, v))
-        b.prefix_visit = pyo.Var(PV, within=pyo.Binary, doc="product state visited by the prefix")
-        b.prefix_visit_start = pyo.Constraint(list(prod.initial), rule=lambda b, v: b.prefix_visit[v] >= b.prefix_start[v])
-        b.prefix_visit_if_entered = pyo.Constraint(
-            [(v, e) for v in PV for e in pin[v]], rule=lambda b, v, e: b.prefix_visit[v] >= b.prefix_used[e])
-        b.prefix_visit_only_if_entered = pyo.Constraint(
-            PV, rule=lambda b, v: b.prefix_visit[v] <= start(b, v) + sum(b.prefix_used[e] for e in pin[v]))
-        # the prefix keeps its flow in both modes: lazy cuts on it converge slowly (a cheap detached
-        # cycle collecting an observable AP is cut one at a time), the flow is cheap here
-        pcap = max(1, nprod)
-        b.prefix_conn_flow = pyo.Var(PE, within=pyo.NonNegativeReals, bounds=(0, pcap))
-        b.prefix_conn_on_support = pyo.Constraint(PE, rule=lambda b, e: b.prefix_conn_flow[e] <= pcap * b.prefix_used[e])
-        b.prefix_connectivity = pyo.Constraint(
-            PV, rule=lambda b, v: sum(b.prefix_conn_flow[e] for e in pin[v]) - sum(b.prefix_conn_flow[e] for e in pout[v])
-            >= b.prefix_visit[v] - pcap * start(b, v))
-        b.prefix_cost = pyo.Expression(expr=sum(pw[e] * b.prefix_count[e] for e in PE))
+        # --- prefix: one row of the cheapest-prefix table (entry v, shown set S) ----
+        rows = table.rows(loop_products)
+        b.prefix_rows = rows  # row r of prefix_choice is rows[r] = (v, S)
+        R = range(len(rows))
+        b.prefix_choice = pyo.Var(R, within=pyo.Binary,
+                                  doc="the prefix: cheapest walk from q0 entering the loop at v, showing exactly S")
+        b.one_prefix = pyo.Constraint(expr=sum(b.prefix_choice[r] for r in R) == 1)
+        b.entry_on_loop = pyo.Constraint(loop_products, rule=lambda b, v: sum(
+            b.prefix_choice[r] for r in R if rows[r][0] == v) <= b.product_on_loop[v])
+        b.prefix_cost = pyo.Expression(expr=sum(table.cost[rows[r]] * b.prefix_choice[r] for r in R))
         # --- observation coupling E(rho) = E(xi) = observed ---------------------
-        obs_pairs = []
-        for a in obs_aps:
-            for v in PV:
-                if a in prod.label(v):
-                    obs_pairs.append((a, v))
-        b.observed_by_prefix = pyo.Constraint(obs_pairs, rule=lambda b, a, v: m.observed[a] >= b.prefix_visit[v])
-        loop_obs_pairs = [(a, v) for a, v in obs_pairs if v in by_product]
+        b.observed_by_prefix = pyo.Constraint(obs_aps, rule=lambda b, a: m.observed[a] >= sum(
+            b.prefix_choice[r] for r in R if a in rows[r][1]))
+        loop_obs_pairs = [(a, v) for a in obs_aps for v in loop_products if a in prod.label(v)]
         b.observed_by_loop = pyo.Constraint(loop_obs_pairs, rule=lambda b, a, v: m.observed[a] >= b.product_on_loop[v])
         b.observed_only_if_seen = pyo.Constraint(obs_aps, rule=lambda b, a: m.observed[a] <= sum(
-            b.prefix_visit[v] for aa, v in obs_pairs if aa == a) + sum(b.product_on_loop[v] for aa, v in loop_obs_pairs if aa == a))
+            b.prefix_choice[r] for r in R if a in rows[r][1]) + sum(
+            b.product_on_loop[v] for aa, v in loop_obs_pairs if aa == a))
 
     runs = [r for r in RUNS if r in graphs]
     for run in runs:
@@ -222,7 +189,7 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         m.objective = pyo.Objective(expr=k_j * jx + k_p * m.period + m.xi.prefix_cost, sense=pyo.minimize)
     m.cuts = pyo.ConstraintList(doc="safe no-good cuts on loop supports no circuit can realise")
     m.cut_vars = pyo.VarList(within=pyo.Binary)
-    mm = ModelMap(inst, prod, graphs, bounds, (k_j, k_p))
+    mm = ModelMap(inst, prod, graphs, bounds, (k_j, k_p), table)
     return m, mm
 
 
@@ -307,14 +274,10 @@ def loop_solution(m: pyo.ConcreteModel, run: str, g: LoopGraph) -> tuple[dict[in
     return counts, mult
 
 
-def prefix_solution(m: pyo.ConcreteModel, run: str, prod: Product) -> tuple[dict[int, int], int, int]:
-    """(product edge -> count, start node, entry node) of a run's prefix."""
+def prefix_solution(m: pyo.ConcreteModel, run: str) -> tuple[int, frozenset[str]]:
+    """(entry product state, shown set) of the prefix row a run's solution picked."""
     b = getattr(m, run)
-    counts = {e: int(round(pyo.value(b.prefix_count[e]))) for e in b.prefix_count}
-    counts = {e: c for e, c in counts.items() if c > 0}
-    start = next(v for v in b.prefix_start if pyo.value(b.prefix_start[v]) > 0.5)
-    entry = next(v for v in b.prefix_entry if pyo.value(b.prefix_entry[v]) > 0.5)
-    return counts, start, entry
+    return b.prefix_rows[next(r for r in b.prefix_choice if pyo.value(b.prefix_choice[r]) > 0.5)]
 
 
 def nogood_terms(m: pyo.ConcreteModel, run: str, g: LoopGraph, counts: dict[int, int], mult: int) -> list[Any]:

@@ -28,7 +28,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from milp_opacity.certify.checker import certify
-from milp_opacity.decode.euler import euler_trail, find_circuit
+from milp_opacity.decode.euler import find_circuit
 from milp_opacity.decode.prefix import cheapest_prefix
 from milp_opacity.errors import OptionError, UnsupportedError
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
@@ -168,8 +168,7 @@ def solve_milp(
         return result
     pmax = max_period if max_period is not None else max(default_max_period(instance), int(j_star))
     prod = build_product(instance, instance.mission)
-    bounds_base = dict(max_multiplicity=max(1, prod.automaton.num_states),
-                       max_prefix_repeats=len(instance.observable) + 1)  # type: ignore[arg-type]
+    bounds_base = dict(max_multiplicity=max(1, prod.automaton.num_states))
     bounds_kw: dict[str, Any] = dict(bounds_base, connectivity=connectivity)
     gap_cap = min(pmax, max_gap) if max_gap is not None else pmax
     st = _State()
@@ -430,8 +429,8 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
                 break  # rho's support is cut first; the decoy is looked at once rho decodes
             g = graphs[run]
             counts, mult = loop_solution(model, run, g)
-            pcounts, start, entry = prefix_solution(model, run, prod)
-            lasso, gamma, exhausted, steps = _decode_run(inst, prod, g, counts, mult, period, pcounts, start, entry,
+            entry, shown = prefix_solution(model, run)
+            lasso, gamma, exhausted, steps = _decode_run(inst, prod, g, counts, mult, period, mmap.prefixes.walk(entry, shown),
                                                          run, model, decode_budget)
             st.decode_steps += steps
             if lasso is None and run == "xi" and oracle is not None:
@@ -579,8 +578,13 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
                   f"{answer.outcome if answer else 'nothing'}")
     if answer is None:
-        answer = _decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, observed, period, opt, solver, sub,
+        answer = _decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub,
                               verbose, t_start, time_limit, max_iterations, decode_budget)
+        if answer.outcome == "found" and answer.upto is not None:
+            # the least decoy period above `period`: a decoy for (E, upto + 1), none below it
+            assert answer.decoy is not None and answer.gamma is not None
+            st.decoys[(observed, answer.upto + 1)] = (answer.decoy, answer.gamma)
+            answer = _OracleAnswer("none", upto=answer.upto)
     st.iterations += sub.iterations
     st.other_cuts += sum(len(c) for c in sub.cuts) + sub.other_cuts
     st.undecided += sub.undecided
@@ -589,7 +593,9 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     st.solve_time += sub.solve_time
     st.build_time += sub.build_time
     st.oracle_time += time.perf_counter() - t0
-    st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): {answer.outcome}")
+    st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): {answer.outcome}"
+                  + (f" up to P = {answer.upto}" if answer.upto is not None else "")
+                  + f" ({time.perf_counter() - t0:.2f} s)")
     log.info(st.log[-1])
     st.log.extend("    " + line for line in sub.log)
     if answer.outcome == "found":
@@ -674,23 +680,33 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
 
 
 def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
-                 observed: frozenset[str], period: int, opt: Any, solver: str, sub: _State, verbose: bool,
+                 observed: frozenset[str], period: int, top: int, opt: Any, solver: str, sub: _State, verbose: bool,
                  t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> _OracleAnswer:
-    """The exact decoy model: condition (5) on clock copies of one period (clock bound = ``period``)."""
+    """The exact decoy model: condition (5) on clock copies of one period, ``period ≤ P ≤ top``, least P.
+
+    The clock bound is ``top`` (a decoy's gaps never exceed its period), so nothing is lost;
+    the least period ``P₂`` found refutes the whole interval ``[period, P₂ - 1]`` in one
+    solve.  Returns "found" (``upto = None`` when ``P₂ = period``, else ``upto = P₂ - 1``
+    and the decoy is the one of period ``P₂``) or "none" for all of ``[period, top]``.
+    """
     tb = time.perf_counter()
-    graphs: dict[str, LoopGraph] = {"xi": xi_graph, "xi_pi": lifted_loop_graph(ts_prod, period)}
+    graphs: dict[str, LoopGraph] = {"xi": xi_graph, "xi_pi": lifted_loop_graph(ts_prod, top)}
     for gam in inst.decoys:  # type: ignore[union-attr]
-        graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, period, ap=gam)
-    model, mmap = _fixed_decoy_model(inst, prod, graphs, bounds_base, observed, period)
+        graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, top, ap=gam)
+    model, mmap = _fixed_decoy_model(inst, prod, graphs, bounds_base, observed, period,
+                                     upto=top if top > period else None)
     sub.build_time += time.perf_counter() - tb
     outcome, plan = _cut_loop(inst, prod, model, mmap, graphs, opt, solver, sub, verbose, t_start, time_limit,
                               max_iterations, decode_budget, split=True)
-    sub.log.append(f"exact decoy model (clock copies): {outcome}")
+    if plan is not None and outcome != "optimal" and plan.period != period:
+        outcome, plan = "time_limit", None  # a decoy, but not proven least: nothing below it is refuted
+    sub.log.append(f"exact decoy model (clock copies, {period} ≤ P ≤ {top}): {outcome}"
+                   + (f", least decoy period {plan.period}" if plan is not None else ""))
     if plan is not None:
         assert plan.xi is not None and plan.gamma is not None
-        return _OracleAnswer("found", plan.xi, plan.gamma)
+        return _OracleAnswer("found", plan.xi, plan.gamma, upto=None if plan.period == period else plan.period - 1)
     if outcome == "infeasible":
-        return _OracleAnswer("none")
+        return _OracleAnswer("none", upto=top)
     return _OracleAnswer(outcome)
 
 
@@ -721,9 +737,10 @@ def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, 
 
 
 def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
-                pcounts: dict[int, int], start: int, entry: int, run: str, model: pyo.ConcreteModel,
+                walk: list[int], run: str, model: pyo.ConcreteModel,
                 budget: int) -> tuple[Lasso | None, str | None, bool, int]:
-    """Loop circuit (searched) + prefix trail → a TS lasso, or None if no ordering works."""
+    """Loop circuit (searched) + the prefix row's product walk → a TS lasso, or None if no ordering works."""
+    entry = walk[-1]
     chosen = None
     if run == "xi":
         chosen = next(gm for gm in inst.decoys if pyo.value(model.decoy_choice[gm]) > 0.5)  # type: ignore[union-attr]
@@ -735,8 +752,7 @@ def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, i
     if at is None:
         return None, None, False, steps
     circuit = circuit[at:] + circuit[:at]
-    trail = euler_trail(prod.edges(), pcounts, start, entry)
-    prefix = [prod.ts_state(v) for v in trail[:-1]]
+    prefix = [prod.ts_state(v) for v in walk[:-1]]
     loop = [prod.ts_state(g.node_product(i)) for i in circuit]
     return Lasso(prefix, loop), gamma, False, steps
 
