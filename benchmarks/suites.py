@@ -97,7 +97,7 @@ SEEDLESS = ("case_chain", "case_copies")
 TINY_SIZES: dict[str, tuple[int, ...]] = {"case_chain": (0,), "random": (4,), "grid": (3,)}
 SCALING_SIZES: dict[str, tuple[int, ...]] = {
     "grid": (3, 4, 5, 6, 8, 10, 12, 16),
-    "road": (5, 8, 12, 16, 24, 32, 48, 64),
+    "road": (5, 8, 12, 16, 24, 32, 48, 64, 80, 96, 128),
     "case_copies": (1, 2, 3, 4, 6, 8, 12, 16, 20, 24, 32, 40, 48, 64),
     "case_chain": (1, 2, 4, 8, 16, 32, 64),
 }

@@ -305,9 +305,10 @@ def nogood_terms(m: pyo.ConcreteModel, run: str, g: LoopGraph, counts: dict[int,
     return terms
 
 
-def observation_period_terms(m: pyo.ConcreteModel, observed: frozenset[str], period: int,
+def observation_period_terms(m: pyo.ConcreteModel, observed: frozenset[str] | None, period: int,
                              upto: int | None = None) -> list[Any]:
-    """Terms whose sum is ≥ 1 exactly when ``E ≠ observed`` or ``P ∉ [period, upto]``.
+    """Terms whose sum is ≥ 1 exactly when ``E ≠ observed`` or ``P ∉ [period, upto]``
+    (``observed=None``: when ``P ∉ [period, upto]``, whatever ``E``).
 
     ``P ∉ [period, upto]`` is ``below + above`` with ``below ⇒ P ≤ period-1`` and
     ``above ⇒ P ≥ upto+1`` (``upto`` defaults to ``period``: one pair).
@@ -324,7 +325,7 @@ def observation_period_terms(m: pyo.ConcreteModel, observed: frozenset[str], per
     else:
         above.fix(0)
     terms: list[Any] = [below, above]
-    for a in m.observed:
+    for a in m.observed if observed is not None else ():
         terms.append(1 - m.observed[a] if a in observed else m.observed[a])
     return terms
 
@@ -341,9 +342,9 @@ def add_nogood(m: pyo.ConcreteModel, parts: list[tuple[str, LoopGraph, dict[int,
     m.cuts.add(sum(terms) >= 1)
 
 
-def add_observation_period_nogood(m: pyo.ConcreteModel, observed: frozenset[str], period: int,
+def add_observation_period_nogood(m: pyo.ConcreteModel, observed: frozenset[str] | None, period: int,
                                   upto: int | None = None) -> None:
-    """Cut off every solution with ``E = observed`` and ``period ≤ P ≤ upto`` (no decoy has them)."""
+    """Cut off every solution with ``E = observed`` (any ``E`` if None) and ``period ≤ P ≤ upto`` (no decoy has them)."""
     m.cuts.add(sum(observation_period_terms(m, observed, period, upto)) >= 1)
 
 
@@ -369,3 +370,28 @@ def add_connectivity_cuts(m: pyo.ConcreteModel, run: str, g: LoopGraph) -> int:
             b.loop_subtour_cuts.add(sum(b.loop_used[e] for e in leaving) >= b.on_loop[i] + b.on_loop[j] - 1)
             added += 1
     return added
+
+
+def add_multiplicity_layers(m: pyo.ConcreteModel, run: str, prod: Product) -> None:
+    """Symmetry breaking for decoy-existence models: an m-fold loop meets every TS state in ≥ m automaton states.
+
+    If a product loop ``L`` going ``m`` times round ``z`` met some TS position of ``z`` twice
+    in the same product state, it would split there into two closed walks over powers of
+    ``z`` with fewer rounds, one of them accepting: the same TS loop ``z``, hence the same
+    ``E``, period and gaps, with a prefix extended along the other piece (its labels are
+    ``z``'s).  So whenever some decoy exists, one exists whose loop meets each TS state
+    on ``z`` in at least ``m`` product states; the constraint keeps those and drops, for
+    instance, an ``m = 1`` loop counted twice.  Only for models where the run's prefix
+    cost does not matter (the decoy oracle's): the extended prefix may cost more.
+    """
+    b = getattr(m, run)
+    by_ts: dict[str, list[Any]] = {}
+    for v in b.product_on_loop:
+        by_ts.setdefault(prod.ts_state(v), []).append(v)
+    kmax = max(b.multiplicity)
+    if kmax == 1:
+        return
+    rounds = sum(k * b.multiplicity[k] for k in b.multiplicity)
+    pairs = [(q, v) for q, vs in by_ts.items() for v in vs]
+    b.multiplicity_layers = pyo.Constraint(pairs, rule=lambda b, q, v: sum(
+        b.product_on_loop[u] for u in by_ts[q]) >= rounds - kmax * (1 - b.product_on_loop[v]))

@@ -35,6 +35,7 @@ from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
     add_connectivity_cuts,
+    add_multiplicity_layers,
     add_nogood,
     add_observation_period_nogood,
     build_model,
@@ -79,7 +80,8 @@ class _State:
     levels: list[dict[str, Any]] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
     # lazy / decomposed formulations: (E, P) pairs proven to have no decoy, and the oracle's answers
-    ep_cuts: list[tuple[frozenset[str], int, int]] = field(default_factory=list)  # (E, P_lo, P_hi)
+    # (E, P_lo, P_hi); E = None: no decoy with any observation has such a period
+    ep_cuts: list[tuple[frozenset[str] | None, int, int]] = field(default_factory=list)
     decoys: dict[tuple[frozenset[str], int], tuple[Lasso, str] | None] = field(default_factory=dict)
     oracle_calls: int = 0
     other_cuts: int = 0  # cuts not kept in ``cuts``: the oracle's own, (E, P) and rho-for-(E, P) cuts
@@ -99,6 +101,7 @@ class _OracleAnswer:
     decoy: Lasso | None = None
     gamma: str | None = None
     upto: int | None = None  # "none": no decoy with this E and any period in [P, upto]
+    any_observation: bool = False  # "none" holds for every E, not only the one asked about
 
 
 def _edge_keys(g: LoopGraph) -> list[tuple[Any, Any]]:
@@ -223,6 +226,8 @@ def solve_milp(
                     graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, plevel, ap=gam)
             bounds = ModelBounds(max_period=plevel, max_gap=jmax or plevel, **bounds_kw)
             model, mmap = build_model(instance, prod, graphs, bounds)
+            if "rho" in graphs:
+                add_multiplicity_layers(model, "rho", prod)  # J and P stay exact (docs/formulation.md)
             keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
             for cut in st.cuts:
                 _apply_cut(model, graphs, keys, cut)
@@ -450,11 +455,13 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
                 decoded["xi"], oracle_used = (ans.decoy, ans.gamma), True  # type: ignore[assignment]
             elif ans.outcome == "none":
                 hi = ans.upto if ans.upto is not None else period
-                add_observation_period_nogood(model, observed, period, min(hi, int(model.period.ub)))
+                cut_e = None if ans.any_observation else observed
+                add_observation_period_nogood(model, cut_e, period, min(hi, int(model.period.ub)))
                 st.other_cuts += 1
-                if (observed, period, hi) not in st.ep_cuts:
-                    st.ep_cuts.append((observed, period, hi))
-                st.log.append(f"  cut E = {{{', '.join(sorted(observed))}}}, {period} ≤ P ≤ {hi}: no decoy has them")
+                if (cut_e, period, hi) not in st.ep_cuts:
+                    st.ep_cuts.append((cut_e, period, hi))
+                st.log.append(f"  cut {'any E' if cut_e is None else 'E = {' + ', '.join(sorted(observed)) + '}'}, "
+                              f"{period} ≤ P ≤ {hi}: no decoy has them")
                 continue
             else:
                 return ans.outcome, None
@@ -568,8 +575,8 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
         hit = st.decoys[key]
         return _OracleAnswer("none") if hit is None else _OracleAnswer("found", hit[0], hit[1])
     for e, lo, hi in st.ep_cuts:
-        if e == observed and lo <= period <= hi:
-            return _OracleAnswer("none", upto=hi)
+        if e in (observed, None) and lo <= period <= hi:
+            return _OracleAnswer("none", upto=hi, any_observation=e is None)
     t0 = time.perf_counter()
     st.oracle_calls += 1
     sub = _State()
@@ -577,6 +584,24 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
                           t_start, time_limit, max_iterations, decode_budget)
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
                   f"{answer.outcome if answer else 'nothing'}")
+    if answer is None:
+        # first without fixing E: the least decoy period >= `period` over every observation
+        # refutes the interval below it for all E at once (decoys are rare where this step is reached)
+        answer = _decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, None, period, top, opt, solver, sub,
+                              verbose, t_start, time_limit, max_iterations, decode_budget)
+        if answer.outcome == "found":
+            assert answer.decoy is not None and answer.gamma is not None
+            seen = frozenset().union(*(inst.observed(q) for q in answer.decoy.prefix + answer.decoy.loop))
+            at = period if answer.upto is None else answer.upto + 1
+            st.decoys[(seen, at)] = (answer.decoy, answer.gamma)
+            if at > period:
+                answer = _OracleAnswer("none", upto=at - 1, any_observation=True)
+            elif seen == observed:
+                answer = _OracleAnswer("found", answer.decoy, answer.gamma)
+            else:
+                answer = None  # a decoy at this period, but with another E: ask for this E
+        elif answer.outcome == "none":
+            answer = _OracleAnswer("none", upto=answer.upto, any_observation=True)
     if answer is None:
         answer = _decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub,
                               verbose, t_start, time_limit, max_iterations, decode_budget)
@@ -601,23 +626,26 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     if answer.outcome == "found":
         assert answer.decoy is not None and answer.gamma is not None
         st.decoys[key] = (answer.decoy, answer.gamma)
-    elif answer.outcome == "none" and answer.upto is None:
+    elif answer.outcome == "none" and answer.upto is None and not answer.any_observation:
         st.decoys[key] = None
     return answer
 
 
 def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds_base: dict[str, Any],
-                       observed: frozenset[str], period: int, upto: int | None = None) -> tuple[pyo.ConcreteModel, Any]:
-    """The decoy-only model with ``E`` fixed and ``P = period`` (feasibility objective), or, with ``upto``,
-    ``period ≤ P ≤ upto`` minimising ``P``."""
+                       observed: frozenset[str] | None, period: int,
+                       upto: int | None = None) -> tuple[pyo.ConcreteModel, Any]:
+    """The decoy-only model with ``E`` fixed (free if ``observed`` is None) and ``P = period``
+    (feasibility objective), or, with ``upto``, ``period ≤ P ≤ upto`` minimising ``P``."""
     top = period if upto is None else upto
     model, mmap = build_model(inst, prod, graphs, ModelBounds(max_period=top, max_gap=top, **bounds_base))
+    add_multiplicity_layers(model, "xi", prod)  # decoy existence only: safe here (see its docstring)
     if upto is None:
         model.period.fix(period)
     else:
         model.period.setlb(period)
     for a in model.observed:
-        model.observed[a].fix(1 if a in observed else 0)
+        if observed is not None:
+            model.observed[a].fix(1 if a in observed else 0)
     model.objective.deactivate()
     model.decoy_feasibility = pyo.Objective(expr=model.xi.prefix_cost if upto is None else model.period,
                                             sense=pyo.minimize)
@@ -680,7 +708,7 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
 
 
 def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
-                 observed: frozenset[str], period: int, top: int, opt: Any, solver: str, sub: _State, verbose: bool,
+                 observed: frozenset[str] | None, period: int, top: int, opt: Any, solver: str, sub: _State, verbose: bool,
                  t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> _OracleAnswer:
     """The exact decoy model: condition (5) on clock copies of one period, ``period ≤ P ≤ top``, least P.
 
@@ -688,6 +716,7 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
     the least period ``P₂`` found refutes the whole interval ``[period, P₂ - 1]`` in one
     solve.  Returns "found" (``upto = None`` when ``P₂ = period``, else ``upto = P₂ - 1``
     and the decoy is the one of period ``P₂``) or "none" for all of ``[period, top]``.
+    With ``observed=None`` the observation is free: the least period over every ``E``.
     """
     tb = time.perf_counter()
     graphs: dict[str, LoopGraph] = {"xi": xi_graph, "xi_pi": lifted_loop_graph(ts_prod, top)}
@@ -700,7 +729,8 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
                               max_iterations, decode_budget, split=True)
     if plan is not None and outcome != "optimal" and plan.period != period:
         outcome, plan = "time_limit", None  # a decoy, but not proven least: nothing below it is refuted
-    sub.log.append(f"exact decoy model (clock copies, {period} ≤ P ≤ {top}): {outcome}"
+    scope = "E free" if observed is None else "E fixed"
+    sub.log.append(f"exact decoy model (clock copies, {scope}, {period} ≤ P ≤ {top}): {outcome}"
                    + (f", least decoy period {plan.period}" if plan is not None else ""))
     if plan is not None:
         assert plan.xi is not None and plan.gamma is not None
