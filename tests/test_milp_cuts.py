@@ -10,9 +10,11 @@ from milp_opacity.formulation.lifted import lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
     add_connectivity_cuts,
+    add_multiplicity_layers,
     add_observation_period_nogood,
     build_model,
 )
+from milp_opacity.formulation.prefix_table import prefix_table
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.backends import make_solver, run_solver
 from milp_opacity.ts.families import family
@@ -92,3 +94,76 @@ def test_connectivity_modes_agree(case_study: mo.Instance) -> None:
 def test_bad_connectivity_is_refused(case_study: mo.Instance) -> None:
     with pytest.raises(mo.OptionError, match="mixed, cuts, flow"):
         mo.solve(case_study, method="milp", connectivity="subtours")
+
+
+@pytest.mark.parametrize(("observed", "upto", "expected_period"),
+                         [(None, 7, 8), (frozenset({"gather"}), 7, 4)])
+def test_any_observation_period_cut(case_study: mo.Instance, observed: frozenset[str] | None, upto: int,
+                                    expected_period: int) -> None:
+    """E = None cuts the interval whatever E is; a cut for an E rho does not have leaves rho alone."""
+    prod = build_product(case_study, case_study.mission)
+    model, _ = build_model(case_study, prod, {"rho": lifted_loop_graph(prod, 4)}, _bounds(case_study, prod, 16, 4))
+    opt = make_solver("highs", time_limit=30, mip_gap=0, threads=1, verbose=False)
+    add_observation_period_nogood(model, observed, 4, upto)
+    assert run_solver(opt, "highs", model, verbose=False, time_limit=30).status == "optimal"
+    assert round(pyo.value(model.period)) == expected_period
+
+
+def test_multiplicity_layers_drop_a_loop_counted_twice_and_keep_it_once() -> None:
+    """An m = 1 decoy loop, doubled and claimed with m = 2, satisfies the model without the
+    layers constraint and violates it with; the m = 1 loop itself satisfies it."""
+    inst = family("case_copies", 2)
+    prod = build_product(inst, inst.mission)
+    g = plain_loop_graph(prod)
+    model, _ = build_model(inst, prod, {"xi": g}, _bounds(inst, prod, 16, 16))
+    assert max(model.xi.multiplicity) >= 2
+    opt = make_solver("highs", time_limit=30, mip_gap=0, threads=1, verbose=False)
+    for k in model.xi.multiplicity:
+        model.xi.multiplicity[k].fix(1 if k == 1 else 0)
+    assert run_solver(opt, "highs", model, verbose=False, time_limit=30).status == "optimal"
+    counts = {e: round(pyo.value(model.xi.loop_count[e])) for e in model.xi.loop_count}
+    period = round(pyo.value(model.period))
+
+    def fixed_model(layers: bool, rounds: int) -> pyo.ConcreteModel:
+        m, _ = build_model(inst, prod, {"xi": g}, _bounds(inst, prod, 16, 16))
+        if layers:
+            add_multiplicity_layers(m, "xi", prod)
+        for k in m.xi.multiplicity:
+            m.xi.multiplicity[k].fix(1 if k == rounds else 0)
+        for e, c in counts.items():
+            m.xi.loop_count[e].fix(rounds * c)
+        m.period.fix(period)
+        return m
+
+    status = {(lay, r): run_solver(opt, "highs", fixed_model(lay, r), verbose=False, time_limit=30).status
+              for lay in (False, True) for r in (1, 2)}
+    assert status[(False, 1)] == status[(True, 1)] == "optimal"
+    assert status[(False, 2)] == "optimal"
+    assert status[(True, 2)] == "infeasible"
+
+
+def test_prefix_table_rows_are_the_cheapest_walks() -> None:
+    """Against a brute force over all walks of up to 6 steps: same (entry, shown) rows reachable that
+    way and never a dearer cost; each row's walk starts at an initial state, shows S, costs C."""
+    inst = family("grid", 3, 0)
+    prod = build_product(inst, inst.mission)
+    table = prefix_table(prod)
+    assert prefix_table(prod) is table  # cached on the product
+    best: dict[tuple[int, frozenset[str]], int] = {}
+    frontier = [(v, inst.observed(prod.ts_state(v)), 0) for v in prod.initial]
+    for _ in range(7):
+        nxt = []
+        for v, shown, cost in frontier:
+            if cost < best.get((v, shown), 10**9):
+                best[(v, shown)] = cost
+            for u in prod.succ[v]:
+                nxt.append((u, shown | inst.observed(prod.ts_state(u)), cost + prod.weight(v, u)))
+        frontier = nxt
+    for key, cost in best.items():
+        assert key in table.cost and table.cost[key] <= cost, key
+    for (v, shown), cost in table.cost.items():
+        walk = table.walk(v, shown)
+        assert walk[0] in prod.initial and walk[-1] == v
+        assert all(b in prod.succ[a] for a, b in zip(walk, walk[1:]))
+        assert frozenset().union(*(inst.observed(prod.ts_state(x)) for x in walk)) == shown
+        assert sum(prod.weight(a, b) for a, b in zip(walk, walk[1:])) == cost

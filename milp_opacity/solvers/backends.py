@@ -88,6 +88,11 @@ def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads:
             hopts["threads"] = threads
         _highs_thread_scheduler(threads)
         opt.highs_options = hopts
+        # Re-solves fix and unfix variables (the multiplicity split, oracle models).  By default
+        # appsi treats a fixed variable as a parameter and rebuilds every constraint that holds
+        # it on each change: ~3.4 s per re-solve of a 33k-row master (road n=96), mostly row
+        # deletions.  The model is linear, so fixed variables can stay variables with equal bounds.
+        opt.update_config.treat_fixed_vars_as_params = False
     elif name == "cbc":
         opt.options["ratioGap"] = mip_gap
         opt.options["allowableGap"] = 0.5 if mip_gap == 0 else 0

@@ -4,9 +4,12 @@ Default (``formulation="lazy"``): a master MILP over the plan rho alone (clock-l
 loop, so ``J_rho`` is linear; prefix; observed set ``E``; period ``P``) proposes the
 lexicographically best rho; rho's support is decoded by a circuit search; a decoy
 *oracle* then decides exactly whether any decoy xi has rho's ``(E, P)`` (relaxed model,
-single-visit witness, exact clock model — each a small MILP with ``E`` and ``P``
-fixed).  If none does, that ``(E, P)`` pair is cut from the master and it is
-re-solved.  Period levels start small and double up to ``max_period``; rho's clock
+single-visit witness, exact clock model — each a small MILP; the relaxed and exact
+ones minimise ``P`` over an interval, so one answer refutes a range of periods, the
+exact one for every ``E`` at once).  If none does, that ``(E, P)`` range is cut from
+the master and it is re-solved.  The prefix is one row of a cheapest-prefix table
+(formulation/prefix_table.py); m-fold loops are kept in layered form
+(``add_multiplicity_layers``).  Period levels start small and double up to ``max_period``; rho's clock
 bound starts at the unconstrained optimum ``J*`` (a lower bound).  A plan with
 ``J_rho = J*`` is globally optimal; otherwise optimality holds within ``max_period``
 (reported in ``Result.bounds``).  Every plan is certified; one that fails is cut.
@@ -564,11 +567,14 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     """Is there a decoy xi with ``E(xi) = observed`` and ``P(xi) = period``?  Exact, cached.
 
     A "none" may cover a whole interval ``period ≤ P ≤ upto`` (``upto ≤ top``, the
-    master's period bound), found by the relaxed model at no extra cost.
+    master's period bound), and with ``any_observation`` every ``E``, not only this one.
 
-    The decoy-only model with both fixed, ratio condition (5) on exact clock copies of one
-    period (clock bound = ``period``, so no bound is involved), solved to feasibility by the
-    same decode-certify-cut loop.  A decoy found is certified as the plan (xi, xi).
+    Steps (docs/formulation.md, "lazy"): the relaxed and single-visit checks of
+    :func:`_decoy_quick`; then the exact model (ratio condition (5) on clock copies,
+    clock bound ``top``) minimising ``P`` over ``[period, top]``, first with ``E`` free,
+    then, only if that found a decoy at ``period`` with another ``E``, with ``E`` fixed.
+    Each is solved by the same decode-certify-cut loop; a decoy found is certified as
+    the plan (xi, xi) and cached for its own ``(E, P)``.
     """
     key = (observed, period)
     if key in st.decoys:
