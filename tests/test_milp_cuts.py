@@ -12,6 +12,7 @@ from milp_opacity.formulation.milp_model import (
     add_connectivity_cuts,
     add_multiplicity_layers,
     add_observation_period_nogood,
+    add_period_nogood,
     build_model,
 )
 from milp_opacity.formulation.prefix_table import prefix_table
@@ -167,3 +168,34 @@ def test_prefix_table_rows_are_the_cheapest_walks() -> None:
         assert all(b in prod.succ[a] for a, b in zip(walk, walk[1:]))
         assert frozenset().union(*(inst.observed(prod.ts_state(x)) for x in walk)) == shown
         assert sum(prod.weight(a, b) for a, b in zip(walk, walk[1:])) == cost
+
+
+@pytest.mark.parametrize(("cycle", "period", "run", "unrealisable"), [
+    (["q0", "q2", "q1", "q0", "q2", "q1"], 8, "rho", True),  # only ordering: (q0 q2 q1)^2, period 4 not 8
+    (["q0", "q2", "q1", "q0", "q1"], 6, "rho", False),  # primitive, weight 6
+    (["q0", "q2", "q1", "q0", "q1"], 6, "xi", True),  # never visits recharge: no ratio for any gamma
+    (["q0", "q2", "q3", "q0", "q1"], 8, "xi", False),  # the case study's decoy
+])
+def test_ts_period_vector_cut_only_when_no_ordering_works(case_study: mo.Instance, cycle: list[str], period: int,
+                                                          run: str, unrealisable: bool) -> None:
+    from milp_opacity.solvers.milp import _period_unrealisable, _State
+
+    prod = build_product(case_study, case_study.mission)
+    g = lifted_loop_graph(prod, 8) if run == "rho" else plain_loop_graph(prod)
+    model, _ = build_model(case_study, prod, {run: g}, _bounds(case_study, prod, 16, 8))
+    b = getattr(model, run)
+    for te in b.period_count:
+        b.period_count[te].set_value(0)
+    for a, c in zip(cycle, cycle[1:] + cycle[:1], strict=True):
+        b.period_count[(a, c)].set_value(pyo.value(b.period_count[(a, c)]) + 1)
+    assert _period_unrealisable(case_study, model, run, period, 10_000, _State()) is unrealisable
+    if unrealisable:  # the cut removes exactly that vector
+        z = {te: round(pyo.value(b.period_count[te])) for te in b.period_count if pyo.value(b.period_count[te]) > 0}
+        add_period_nogood(model, run, z)
+        for v in model.cut_vars.values():  # at z every up/down indicator is forced to 0 ...
+            v.set_value(0)
+        assert _violated(model.cuts) == 1  # ... and the no-good itself fails
+        te = next(iter(z))  # one more use of one edge: its "up" indicator may be 1, all cuts hold
+        b.period_count[te].set_value(z[te] + 1)
+        model.cut_vars[1].set_value(1)
+        assert _violated(model.cuts) == 0

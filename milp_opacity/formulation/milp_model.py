@@ -395,3 +395,30 @@ def add_multiplicity_layers(m: pyo.ConcreteModel, run: str, prod: Product) -> No
     pairs = [(q, v) for q, vs in by_ts.items() for v in vs]
     b.multiplicity_layers = pyo.Constraint(pairs, rule=lambda b, q, v: sum(
         b.product_on_loop[u] for u in by_ts[q]) >= rounds - kmax * (1 - b.product_on_loop[v]))
+
+
+def add_period_nogood(m: pyo.ConcreteModel, run: str, z: dict[tuple[str, str], int]) -> None:
+    """Cut off one TS period vector: ``period_count ≠ z`` (every product lift of it at once).
+
+    ``Σ_{t ∉ supp z} period_count[t] + Σ_{t ∈ supp z} (up_t + down_t) ≥ 1`` with
+    ``up_t ⇒ period_count[t] ≥ z_t + 1`` and ``down_t ⇒ period_count[t] ≤ z_t − 1``
+    (off the support the integer count itself is the indicator).  Safe exactly when no
+    ordering of ``z`` is a valid period: the caller checks that on the TS.
+    """
+    b = getattr(m, run)
+    terms: list[Any] = []
+    for te in b.period_count:
+        x = z.get(te, 0)
+        var = b.period_count[te]
+        if x == 0:
+            terms.append(var)
+            continue
+        up, down = m.cut_vars.add(), m.cut_vars.add()
+        ub = var.ub
+        if ub is None or x + 1 <= ub:
+            m.cuts.add(var >= (x + 1) * up)
+        else:
+            up.fix(0)
+        m.cuts.add(var <= x - 1 + ((ub if ub is not None else x) - x + 1) * (1 - down))
+        terms.extend([up, down])
+    m.cuts.add(sum(terms) >= 1)

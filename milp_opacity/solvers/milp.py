@@ -41,6 +41,7 @@ from milp_opacity.formulation.milp_model import (
     add_multiplicity_layers,
     add_nogood,
     add_observation_period_nogood,
+    add_period_nogood,
     build_model,
     loop_solution,
     observation_period_terms,
@@ -432,6 +433,7 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         runs = [r for r in ("rho", "xi") if r in graphs]
         observed = frozenset(a for a in model.observed if pyo.value(model.observed[a]) > 0.5)
         oracle_used = False
+        cut_ts = False
         for run in runs:
             if run == "xi" and oracle is not None and cut_now:
                 break  # rho's support is cut first; the decoy is looked at once rho decodes
@@ -443,6 +445,14 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
             st.decode_steps += steps
             if lasso is None and run == "xi" and oracle is not None:
                 break  # the oracle below looks for any decoy with this (E, P)
+            if lasso is None and _period_unrealisable(inst, model, run, period, decode_budget, st):
+                z = {te: int(round(pyo.value(getattr(model, run).period_count[te])))
+                     for te in getattr(model, run).period_count}
+                add_period_nogood(model, run, {te: c for te, c in z.items() if c > 0})
+                st.other_cuts += 1
+                st.log.append(f"  cut {run}'s TS period vector: no ordering of it is a valid period {period}")
+                cut_ts = True
+                continue
             if lasso is None:
                 if exhausted:
                     st.undecided += 1
@@ -452,6 +462,8 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
                                                  mmap.bounds.max_multiplicity, decode_budget, st):
                         cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in cc.items()}, mm))
             decoded[run] = None if lasso is None else (lasso, gamma)
+        if cut_ts:
+            continue  # a TS period vector was cut: re-solve
         if oracle is not None and not cut_now and decoded.get("xi") is None:
             ans = oracle(observed, period, int(model.period.ub))
             if ans.outcome == "found":
@@ -770,6 +782,37 @@ def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, 
     res = find_circuit(g.edges, counts, start, lambda i: prod.ts_state(g.node_product(i)),
                        lambda e: g.edge_weight[e], period, mult, accept, budget)
     return res.circuit, gamma_holder[0], res.exhausted, res.steps
+
+
+def _period_unrealisable(inst: Instance, model: pyo.ConcreteModel, run: str, period: int, budget: int,
+                         st: _State) -> bool:
+    """Does no ordering of the run's TS period vector ``z`` give a valid period (proven, budget not hit)?
+
+    A product loop projecting onto ``m·z`` runs some ordering of ``z`` ``m`` times, so if no
+    ordering of ``z`` alone is a primitive closed walk of weight ``period`` (and, for the
+    decoy, has an integral ratio for some γ), no product lift of ``z`` is valid either: the
+    whole vector can be cut (:func:`add_period_nogood`), not one product support at a time.
+    """
+    b = getattr(model, run)
+    z = {te: int(round(pyo.value(b.period_count[te]))) for te in b.period_count}
+    z = {te: c for te, c in z.items() if c > 0}
+    if not z:
+        return False
+    nodes = sorted({q for te in z for q in te})
+    idx = {q: i for i, q in enumerate(nodes)}
+    edges = [(idx[a], idx[c]) for a, c in z]
+    counts = {e: c for e, c in enumerate(z.values())}
+    weights = [inst.weight(a, c) for a, c in z]
+    accept = None
+    if run == "xi":
+        def accept(loop_nodes: list[int]) -> bool:
+            loop = [nodes[i] for i in loop_nodes]
+            jp = surveillance_cost(inst, loop, inst.optimize)
+            return any(not math.isinf(jp) and not math.isinf(jg := surveillance_cost(inst, loop, gm)) and jp % jg == 0
+                       for gm in inst.decoys)  # type: ignore[union-attr]
+    res = find_circuit(edges, counts, edges[0][0], lambda i: nodes[i], lambda e: weights[e], period, 1, accept, budget)
+    st.decode_steps += res.steps
+    return res.circuit is None and not res.exhausted
 
 
 def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
