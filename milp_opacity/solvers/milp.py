@@ -144,6 +144,7 @@ def solve_milp(
     formulation: str = "lazy",
     connectivity: str = "mixed",
     split_multiplicity: bool = True,
+    rho_layers: bool = False,
 ) -> Result:
     """Opaque-optimal plan from the MILP; see the module docstring for the exactness contract."""
     t_start = time.perf_counter()
@@ -230,8 +231,9 @@ def solve_milp(
                     graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, plevel, ap=gam)
             bounds = ModelBounds(max_period=plevel, max_gap=jmax or plevel, **bounds_kw)
             model, mmap = build_model(instance, prod, graphs, bounds)
-            if "rho" in graphs:
-                add_multiplicity_layers(model, "rho", prod)  # J and P stay exact (docs/formulation.md)
+            if rho_layers and "rho" in graphs:
+                # faster on m-fold products; J and P stay exact, the prefix tie-break may be missed
+                add_multiplicity_layers(model, "rho", prod)
             keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
             for cut in st.cuts:
                 _apply_cut(model, graphs, keys, cut)
