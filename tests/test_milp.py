@@ -156,3 +156,20 @@ def test_thread_counts_can_change_within_one_process(case_study: mo.Instance) ->
 def test_multiplicity_split_is_only_a_speed_choice(case_study: mo.Instance, split: bool) -> None:
     r = mo.solve(case_study, method="milp", split_multiplicity=split)
     assert r.status == Status.OPTIMAL and (r.plan.J_rho, r.plan.period) == (4, 8)
+
+
+@pytest.mark.parametrize("rho_layers", [True, False])
+def test_prefix_tie_break_is_within_the_documented_gap(rho_layers: bool) -> None:
+    """Seed 1226: (q0 q2)^ω (prefix cost 0) and q0 (q2 q3)^ω (prefix cost 2) tie on J = P = 5.
+    (J, P) must match the reference; the prefix cost may not (docs/semantics.md: the MILP prices
+    the product prefix, which for (q0 q2)^ω has to run into the loop until the automaton is on an
+    accepting cycle, so both loops cost 2 in the model).  If this starts to agree, the gap closed."""
+    from milp_opacity.ts.generators import random_instance
+
+    inst = random_instance(1226, n_states=4, observation="set")
+    ref = mo.solve(inst, method="reference", max_prefix_steps=4, max_loop_steps=8, price_of_opacity=False)
+    mil = mo.solve(inst, method="milp", max_period=8, price_of_opacity=False, rho_layers=rho_layers)
+    assert ref.plan is not None and mil.plan is not None and mil.status == Status.OPTIMAL
+    assert (ref.plan.J_rho, ref.plan.period, ref.plan.prefix_cost) == (5, 5, 0)
+    assert (mil.plan.J_rho, mil.plan.period) == (5, 5) and mil.plan.prefix_cost in (0, 2)
+    assert mo.certify(inst, mil.plan).ok
