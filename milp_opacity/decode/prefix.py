@@ -3,19 +3,18 @@
 The MILP prices its prefix on the product, where the prefix may have to run
 into the periodic part until the automaton settles; the run's own prefix cost
 (SPEC §4) is that of its canonical lasso.  Given the loop ``z`` and the
-observed set ``E``, a Dijkstra search over (product state, observations so far)
-finds the cheapest TS prefix ``u`` from ``q0`` to some rotation of ``z`` such that
-``u·z^ω`` is accepted and shows exactly ``E``.
+observed set ``E``, the cheapest-prefix table (Dijkstra over (product state, observations
+so far), :mod:`milp_opacity.formulation.prefix_table`) gives the cheapest TS prefix ``u``
+from ``q0`` to some rotation of ``z`` such that ``u·z^ω`` is accepted and shows exactly ``E``.
 """
 
 from __future__ import annotations
 
-import heapq
-import itertools
 from collections.abc import Sequence
 
 import networkx as nx
 
+from milp_opacity.formulation.prefix_table import prefix_table
 from milp_opacity.product.product import Product
 from milp_opacity.runs.lasso import Lasso
 
@@ -66,25 +65,13 @@ def cheapest_prefix(prod: Product, loop: Sequence[str], observed: frozenset[str]
                 return r
         return None
 
-    tie = itertools.count()
-    heap: list[tuple[int, int, int, frozenset[str], tuple[int, ...]]] = []
-    for v in prod.initial:
-        obs = inst.observed(prod.ts_state(v))
-        if obs <= observed:
-            heapq.heappush(heap, (0, next(tie), v, obs, (v,)))
-    done: set[tuple[int, frozenset[str]]] = set()
-    while heap:
-        cost, _, v, obs, path = heapq.heappop(heap)
-        if (v, obs) in done:
-            continue
-        done.add((v, obs))
-        if obs | loop_obs == observed:
-            r = target(v)
-            if r is not None:
-                prefix = [prod.ts_state(x) for x in path[:-1]]
-                return Lasso(prefix, list(loop[r:]) + list(loop[:r])), cost
-        for u in prod.succ[v]:
-            o2 = obs | inst.observed(prod.ts_state(u))
-            if o2 <= observed and (u, o2) not in done:
-                heapq.heappush(heap, (cost + prod.weight(v, u), next(tie), u, o2, path + (u,)))
+    # the cheapest-prefix table already holds, per (product state, shown set), the cheapest walk
+    table = prefix_table(prod)
+    rows = sorted((c, v, sorted(shown)) for (v, shown), c in table.cost.items()
+                  if shown <= observed and shown | loop_obs == observed)
+    for cost, v, shown in rows:
+        r = target(v)
+        if r is not None:
+            prefix = [prod.ts_state(x) for x in table.walk(v, frozenset(shown))[:-1]]
+            return Lasso(prefix, list(loop[r:]) + list(loop[:r])), cost
     return None

@@ -294,15 +294,20 @@ def nogood_terms(m: pyo.ConcreteModel, run: str, g: LoopGraph, counts: dict[int,
         if x == 0:
             terms.append(b.loop_used[e])
             continue
-        ub = b.loop_count[e].ub
-        up, down = m.cut_vars.add(), m.cut_vars.add()
-        if x + 1 <= ub:
-            m.cuts.add(b.loop_count[e] >= (x + 1) * up)
-        else:
-            up.fix(0)
-        m.cuts.add(b.loop_count[e] <= x - 1 + (ub - x + 1) * (1 - down))
-        terms.extend([up, down])
+        terms.extend(_count_differs(m, b.loop_count[e], x))
     return terms
+
+
+def _count_differs(m: pyo.ConcreteModel, var: Any, x: int) -> list[Any]:
+    """``[up, down]`` with ``up ⇒ var ≥ x+1`` and ``down ⇒ var ≤ x-1`` (``x ≥ 1``, ``var`` a bounded integer)."""
+    ub = var.ub
+    up, down = m.cut_vars.add(), m.cut_vars.add()
+    if x + 1 <= ub:
+        m.cuts.add(var >= (x + 1) * up)
+    else:
+        up.fix(0)
+    m.cuts.add(var <= x - 1 + (ub - x + 1) * (1 - down))
+    return [up, down]
 
 
 def observation_period_terms(m: pyo.ConcreteModel, observed: frozenset[str] | None, period: int,
@@ -409,16 +414,5 @@ def add_period_nogood(m: pyo.ConcreteModel, run: str, z: dict[tuple[str, str], i
     terms: list[Any] = []
     for te in b.period_count:
         x = z.get(te, 0)
-        var = b.period_count[te]
-        if x == 0:
-            terms.append(var)
-            continue
-        up, down = m.cut_vars.add(), m.cut_vars.add()
-        ub = var.ub
-        if ub is None or x + 1 <= ub:
-            m.cuts.add(var >= (x + 1) * up)
-        else:
-            up.fix(0)
-        m.cuts.add(var <= x - 1 + ((ub if ub is not None else x) - x + 1) * (1 - down))
-        terms.extend([up, down])
+        terms.extend([b.period_count[te]] if x == 0 else _count_differs(m, b.period_count[te], x))
     m.cuts.add(sum(terms) >= 1)

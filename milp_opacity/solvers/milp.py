@@ -49,7 +49,7 @@ from milp_opacity.formulation.milp_model import (
 )
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso
-from milp_opacity.runs.semantics import surveillance_cost
+from milp_opacity.runs.semantics import observed_set, surveillance_cost
 from milp_opacity.solvers.backends import SolveOutcome, make_solver, run_solver
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
@@ -447,10 +447,9 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
             st.decode_steps += steps
             if lasso is None and run == "xi" and oracle is not None:
                 break  # the oracle below looks for any decoy with this (E, P)
-            if lasso is None and _period_unrealisable(inst, model, run, period, decode_budget, st):
-                z = {te: int(round(pyo.value(getattr(model, run).period_count[te])))
-                     for te in getattr(model, run).period_count}
-                add_period_nogood(model, run, {te: c for te, c in z.items() if c > 0})
+            z = _unrealisable_period_vector(inst, model, run, period, decode_budget, st) if lasso is None else None
+            if z is not None:
+                add_period_nogood(model, run, z)
                 st.other_cuts += 1
                 st.log.append(f"  cut {run}'s TS period vector: no ordering of it is a valid period {period}")
                 cut_ts = True
@@ -611,7 +610,7 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
                               verbose, t_start, time_limit, max_iterations, decode_budget)
         if answer.outcome == "found":
             assert answer.decoy is not None and answer.gamma is not None
-            seen = frozenset().union(*(inst.observed(q) for q in answer.decoy.prefix + answer.decoy.loop))
+            seen = observed_set(inst, answer.decoy)
             at = period if answer.upto is None else answer.upto + 1
             st.decoys[(seen, at)] = (answer.decoy, answer.gamma)
             if at > period:
@@ -772,23 +771,18 @@ def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, 
         order = ([gamma_first] if gamma_first else []) + [gm for gm in inst.decoys if gm != gamma_first]  # type: ignore[union-attr]
 
         def accept(nodes: list[int]) -> bool:
-            loop = [prod.ts_state(g.node_product(i)) for i in nodes]
-            jp = surveillance_cost(inst, loop, inst.optimize)
-            for gm in order:
-                jg = surveillance_cost(inst, loop, gm)
-                if not math.isinf(jg) and not math.isinf(jp) and jp % jg == 0:
-                    gamma_holder[0] = gm
-                    return True
-            return False
+            gamma_holder[0] = _harmonic_decoy(inst, [prod.ts_state(g.node_product(i)) for i in nodes], order)
+            return gamma_holder[0] is not None
 
     res = find_circuit(g.edges, counts, start, lambda i: prod.ts_state(g.node_product(i)),
                        lambda e: g.edge_weight[e], period, mult, accept, budget)
     return res.circuit, gamma_holder[0], res.exhausted, res.steps
 
 
-def _period_unrealisable(inst: Instance, model: pyo.ConcreteModel, run: str, period: int, budget: int,
-                         st: _State) -> bool:
-    """Does no ordering of the run's TS period vector ``z`` give a valid period (proven, budget not hit)?
+def _unrealisable_period_vector(inst: Instance, model: pyo.ConcreteModel, run: str, period: int, budget: int,
+                                st: _State) -> dict[tuple[str, str], int] | None:
+    """The run's TS period vector ``z`` if no ordering of it gives a valid period (proven, budget
+    not hit); else None.
 
     A product loop projecting onto ``m·z`` runs some ordering of ``z`` ``m`` times, so if no
     ordering of ``z`` alone is a primitive closed walk of weight ``period`` (and, for the
@@ -799,7 +793,7 @@ def _period_unrealisable(inst: Instance, model: pyo.ConcreteModel, run: str, per
     z = {te: int(round(pyo.value(b.period_count[te]))) for te in b.period_count}
     z = {te: c for te, c in z.items() if c > 0}
     if not z:
-        return False
+        return None
     nodes = sorted({q for te in z for q in te})
     idx = {q: i for i, q in enumerate(nodes)}
     edges = [(idx[a], idx[c]) for a, c in z]
@@ -808,13 +802,20 @@ def _period_unrealisable(inst: Instance, model: pyo.ConcreteModel, run: str, per
     accept = None
     if run == "xi":
         def accept(loop_nodes: list[int]) -> bool:
-            loop = [nodes[i] for i in loop_nodes]
-            jp = surveillance_cost(inst, loop, inst.optimize)
-            return any(not math.isinf(jp) and not math.isinf(jg := surveillance_cost(inst, loop, gm)) and jp % jg == 0
-                       for gm in inst.decoys)  # type: ignore[union-attr]
+            return _harmonic_decoy(inst, [nodes[i] for i in loop_nodes], list(inst.decoys)) is not None  # type: ignore[arg-type]
     res = find_circuit(edges, counts, edges[0][0], lambda i: nodes[i], lambda e: weights[e], period, 1, accept, budget)
     st.decode_steps += res.steps
-    return res.circuit is None and not res.exhausted
+    return z if res.circuit is None and not res.exhausted else None
+
+
+def _harmonic_decoy(inst: Instance, loop: list[str], order: list[str]) -> str | None:
+    """The first γ in ``order`` for which the TS loop has an integral ratio ``J(π) = k·J(γ)``, if any."""
+    jp = surveillance_cost(inst, loop, inst.optimize)
+    for gm in order:
+        jg = surveillance_cost(inst, loop, gm)
+        if not math.isinf(jg) and not math.isinf(jp) and jp % jg == 0:
+            return gm
+    return None
 
 
 def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
