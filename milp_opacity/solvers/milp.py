@@ -3,10 +3,11 @@
 Default (``formulation="lazy"``): a master MILP over the plan rho alone (clock-lifted
 loop, so ``J_rho`` is linear; prefix; observed set ``E``; period ``P``) proposes the
 lexicographically best rho; rho's support is decoded by a circuit search; a decoy
-*oracle* then decides exactly whether any decoy xi has rho's ``(E, P)`` (relaxed model,
-single-visit witness, exact clock model — each a small MILP; the relaxed and exact
-ones minimise ``P`` over an interval, so one answer refutes a range of periods, the
-exact one for every ``E`` at once).  If none does, that ``(E, P)`` range is cut from
+*oracle* then decides exactly whether any decoy xi has rho's ``(E, P)`` (a path floor
+and a single-visit witness search by weight-bitset reachability, solvers/decoy_search.py;
+a relaxed model and an exact clock model, each a small MILP; the floor and both models
+give the least admissible ``P`` in an interval, so one answer refutes a range of
+periods, the exact model's for every ``E`` at once).  If none does, that ``(E, P)`` range is cut from
 the master and it is re-solved.  The prefix is one row of a cheapest-prefix table
 (formulation/prefix_table.py); m-fold loops are kept in layered form
 (``add_multiplicity_layers``).  Period levels start small and double up to ``max_period``; rho's clock
@@ -51,6 +52,7 @@ from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_set, surveillance_cost
 from milp_opacity.solvers.backends import SolveOutcome, make_solver, run_solver
+from milp_opacity.solvers.decoy_search import decoy_period_floor, single_visit_decoy
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
@@ -94,7 +96,6 @@ class _State:
 
 FORMULATIONS = ("lazy", "decomposed", "monolithic")
 CONNECTIVITY = ("mixed", "cuts", "flow")  # mixed: flow for rho's loop, lazy cuts for the decoy's
-QUICK_DECOY_ITERATIONS = 3  # solves the single-visit witness search may take before the exact model decides
 
 
 @dataclass
@@ -600,7 +601,7 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     st.oracle_calls += 1
     sub = _State()
     answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub, verbose,
-                          t_start, time_limit, max_iterations, decode_budget)
+                          t_start, time_limit)
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
                   f"{answer.outcome if answer else 'nothing'}")
     if answer is None:
@@ -673,19 +674,31 @@ def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGrap
 
 def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
                  observed: frozenset[str], period: int, top: int, opt: Any, solver: str, sub: _State, verbose: bool,
-                 t_start: float, time_limit: float | None, max_iterations: int,
-                 decode_budget: int) -> _OracleAnswer | None:
+                 t_start: float, time_limit: float | None) -> _OracleAnswer | None:
     """Cheap answers first: no clocks at all.
 
-    1. Without condition (5) the model is a relaxation: its least period ``P₁ ≥ P`` (E fixed)
-       means no decoy has this ``E`` and a period in ``[P, P₁ - 1]`` (all of ``[P, top]``
-       if it is infeasible) — an exact "none" for a whole interval.
-    2. With one π-position and one γ-position per period, ``J_xi(π) = J_xi(γ) = P`` (k = 1):
-       condition (5) holds by itself, so a decoded solution is a decoy (exact "found").
+    1. Path floor (:func:`decoy_period_floor`): the least ``P₀ ≥ P`` with a closed TS walk
+       and a closed product walk of the right weights through π, γ and acceptance, showing
+       ``E``; no decoy has this ``E`` and a period in ``[P, P₀ - 1]`` (all of ``[P, top]``
+       if there is none).
+    2. Without condition (5) the model is a relaxation: its least period ``P₁ ≥ P`` (E fixed)
+       refutes ``[P, P₁ - 1]`` the same way.
+    3. With one π-position and one γ-position per period, ``J_xi(π) = J_xi(γ) = P`` (k = 1):
+       :func:`single_visit_decoy` searches that class exhaustively (exact "found").
     Otherwise (``None``) the exact clock model decides.
     """
+    decoys = list(inst.decoys)  # type: ignore[arg-type]
+    ts = time.perf_counter()
+    floor = decoy_period_floor(prod, xi_graph, observed, period, top, decoys, bounds_base["max_multiplicity"])
+    sub.solve_time += time.perf_counter() - ts
+    if floor is None:
+        sub.log.append(f"path floor: no closed walk for a decoy with {period} ≤ P ≤ {top}")
+        return _OracleAnswer("none", upto=top)
+    if floor > period:
+        sub.log.append(f"path floor: no closed walk for a decoy with {period} ≤ P < {floor}")
+        return _OracleAnswer("none", upto=floor - 1)
     tb = time.perf_counter()
-    model, mmap = _fixed_decoy_model(inst, prod, {"xi": xi_graph}, bounds_base, observed, period, upto=top)
+    model, _ = _fixed_decoy_model(inst, prod, {"xi": xi_graph}, bounds_base, observed, period, upto=top)
     sub.build_time += time.perf_counter() - tb
     left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
     ts = time.perf_counter()
@@ -701,28 +714,12 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
     sub.log.append(f"relaxed decoy (no ratio): least period ≥ {period} is {least}")
     if least > period:
         return _OracleAnswer("none", upto=least - 1)
-    model.period.fix(period)
-    model.decoy_feasibility.deactivate()
-    model.decoy_witness = pyo.Objective(expr=model.xi.prefix_cost, sense=pyo.minimize)
-    pc = model.xi.period_count
-    pi_in = [te for te in pc if inst.optimize in inst.label(te[1])]
-    model.single_pi_visit = pyo.Constraint(expr=sum(pc[te] for te in pi_in) == 1)
-    gammas = list(inst.decoys)  # type: ignore[arg-type]
-    big = {g: sum(1 for te in pc if g in inst.label(te[1])) * period for g in gammas}
-    model.single_gamma_visit = pyo.Constraint(gammas, rule=lambda m, g: sum(
-        pc[te] for te in pc if g in inst.label(te[1])) <= 1 + big[g] * (1 - m.decoy_choice[g]))
-    # the product loop goes once round z (m = 1): with one π-visit z is primitive, so any connected
-    # support decodes; this is only a search for a witness (the exact model covers m > 1)
-    for k in model.xi.multiplicity:
-        model.xi.multiplicity[k].fix(1 if k == 1 else 0)
-    outcome, plan = _cut_loop(inst, prod, model, mmap, {"xi": xi_graph}, opt, solver, sub, verbose, t_start,
-                              time_limit, sub.iterations + QUICK_DECOY_ITERATIONS, decode_budget, split=True)
-    sub.log.append(f"single-visit decoy (k = 1, m = 1): {outcome}")
-    if plan is not None:
-        assert plan.xi is not None and plan.gamma is not None
-        return _OracleAnswer("found", plan.xi, plan.gamma)
-    if outcome in ("time_limit", "error"):
-        return _OracleAnswer(outcome)
+    ts = time.perf_counter()
+    found = single_visit_decoy(prod, xi_graph, observed, period, decoys)
+    sub.solve_time += time.perf_counter() - ts
+    sub.log.append(f"single-visit decoy (k = 1, m = 1): {'found' if found else 'none'}")
+    if found is not None:
+        return _OracleAnswer("found", found[0], found[1])
     return None
 
 
