@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 import milp_opacity as mo
@@ -112,11 +114,14 @@ def test_every_formulation_gives_the_paper_answer(case_study: mo.Instance, formu
 
 
 def test_lazy_formulation_asks_the_decoy_oracle_and_cuts_pairs(case_study: mo.Instance) -> None:
-    """The paper's rho of period 4 has no decoy of period 4: the oracle must say so, and that (E, P) be cut."""
+    """The paper's rho of period 4 has no decoy of period 4: that (E, P) must be cut (since the path
+    floors, before the first master: no closed walk of weight 4 meets upload and recharge), and the
+    oracle must find the decoy of the answer."""
     r = mo.solve(case_study, method="milp", formulation="lazy")
     oracle = r.stats["oracle"]
-    assert oracle["calls"] >= 2 and oracle["no_decoy_cuts"] >= 1 and oracle["decoys_found"] >= 1
-    assert any("no decoy has them" in line for line in r.log.splitlines())
+    assert oracle["calls"] >= 1 and oracle["no_decoy_cuts"] >= 1 and oracle["decoys_found"] >= 1
+    cuts = [re.search(r"cut E = \{(.*)\}, (\d+) ≤ P ≤ (\d+): no decoy has them", line) for line in r.log.splitlines()]
+    assert any(c and c[1] == "gather, upload" and int(c[2]) <= 4 <= int(c[3]) for c in cuts)
 
 
 def test_unknown_formulation_lists_legal_ones(case_study: mo.Instance) -> None:

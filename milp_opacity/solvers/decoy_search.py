@@ -115,6 +115,27 @@ def decoy_period_floor(prod: Product, graph: LoopGraph, observed: frozenset[str]
     A necessary condition only: a decoy with ``E(xi) = observed`` and period ``P`` has
     ``P ≥`` this floor.  ``graph`` is ``plain_loop_graph(prod)``.
     """
+    ok = admissible_decoy_periods(prod, graph, observed, hi, decoys, max_multiplicity) >> lo
+    return None if ok == 0 else lo + (ok & -ok).bit_length() - 1
+
+
+def inadmissible_intervals(admissible: int, hi: int) -> list[tuple[int, int]]:
+    """The maximal intervals ``[a, b] ⊆ [1, hi]`` with no bit set in ``admissible``."""
+    out: list[tuple[int, int]] = []
+    start = None
+    for p in range(1, hi + 2):
+        free = p <= hi and not (admissible >> p) & 1
+        if free and start is None:
+            start = p
+        elif not free and start is not None:
+            out.append((start, p - 1))
+            start = None
+    return out
+
+
+def admissible_decoy_periods(prod: Product, graph: LoopGraph, observed: frozenset[str], hi: int,
+                             decoys: Sequence[str], max_multiplicity: int) -> int:
+    """Bitset of the periods ``P ≤ hi`` that pass the path conditions of :func:`decoy_period_floor`."""
     inst = prod.instance
     pi = inst.optimize
     ob = _Observations(prod, observed)
@@ -171,10 +192,11 @@ def decoy_period_floor(prod: Product, graph: LoopGraph, observed: frozenset[str]
         for s, w in pclosing:
             if s[1] and s[2] and _some_subset(s[4], s[3]):
                 prod_ok |= pmask[s] << w
-    for p in range(lo, hi + 1):
+    ok = 0
+    for p in range(1, hi + 1):
         if (ts_ok >> p) & 1 and any((prod_ok >> (m * p)) & 1 for m in range(1, max_multiplicity + 1)):
-            return p
-    return None
+            ok |= 1 << p
+    return ok
 
 
 def single_visit_decoy(prod: Product, graph: LoopGraph, observed: frozenset[str], period: int,

@@ -52,7 +52,12 @@ from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_set, surveillance_cost
 from milp_opacity.solvers.backends import SolveOutcome, make_solver, run_solver
-from milp_opacity.solvers.decoy_search import decoy_period_floor, single_visit_decoy
+from milp_opacity.solvers.decoy_search import (
+    admissible_decoy_periods,
+    decoy_period_floor,
+    inadmissible_intervals,
+    single_visit_decoy,
+)
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
@@ -198,7 +203,13 @@ def solve_milp(
         def oracle(observed: frozenset[str], period: int, top: int) -> _OracleAnswer:
             return _decoy_oracle(instance, prod, ts_prod, xi_graph, bounds_kw, observed, period, top, opt, solver, st,
                                  verbose, t_start, time_limit, max_iterations, decode_budget)
+    floors_done = 0
     for plevel in _period_levels(int(j_star), pmax):
+        if formulation != "monolithic" and not (incumbent is not None and incumbent.J_rho == j_star):
+            n_cuts = len(st.ep_cuts)
+            _floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done, plevel, st)
+            result.stats["floor_cuts"] = result.stats.get("floor_cuts", 0) + len(st.ep_cuts) - n_cuts
+            floors_done = plevel
         # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
         #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
         best_j = int(incumbent.J_rho) if incumbent is not None else None
@@ -573,6 +584,44 @@ def _solve_by_multiplicity(opt: Any, solver: str, model: pyo.ConcreteModel, verb
         status = "optimal"
     return SolveOutcome(status, None if best is None else best.objective,
                         None if best is None else best.bound, nodes, log_text)
+
+
+MAX_FLOOR_OBSERVATIONS = 256  # observation sets whose decoy periods are screened before the first master
+MAX_FLOOR_INTERVALS = 16  # per observation set: the longest inadmissible period intervals become master cuts
+
+
+def _floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, done: int, pmax: int,
+                st: _State) -> None:
+    """Master cuts from the decoys' path conditions, for every observation set at once.
+
+    For each ``E ⊆ Π_o`` the periods ``P ≤ pmax`` (the new period level) that no closed
+    walk pair can give a decoy (:func:`admissible_decoy_periods`) are refuted before the
+    level's master is solved, so the master does not propose them one ``E`` at a time
+    (each proposal is a master solve and an oracle call).  Intervals inside ``[1, done]``
+    (an earlier level's) are not repeated; only the longest are kept; the oracle's own
+    floor covers the rest when asked.
+    """
+    obs = sorted(inst.observable)  # type: ignore[arg-type]
+    if 2 ** len(obs) > MAX_FLOOR_OBSERVATIONS:
+        return
+    t0 = time.perf_counter()
+    before = len(st.ep_cuts)
+    decoys = list(inst.decoys)  # type: ignore[arg-type]
+    for r in range(len(obs) + 1):
+        for e in itertools.combinations(obs, r):
+            observed = frozenset(e)
+            ok = admissible_decoy_periods(prod, xi_graph, observed, pmax, decoys, mult)
+            fresh = [iv for iv in inadmissible_intervals(ok, pmax) if iv[1] > done]
+            gaps = sorted(fresh, key=lambda iv: iv[0] - iv[1])[:MAX_FLOOR_INTERVALS]
+            for lo, hi in sorted(gaps):
+                st.ep_cuts.append((observed, lo, hi))
+                st.log.append(f"  cut E = {{{', '.join(sorted(observed))}}}, {lo} ≤ P ≤ {hi}: no decoy has them "
+                              "(path floor)")
+    st.oracle_time += time.perf_counter() - t0
+    st.log.insert(len(st.log) - (len(st.ep_cuts) - before),
+                  f"path floors up to P = {pmax}: {len(st.ep_cuts) - before} (E, P-interval) cuts for "
+                  f"{2 ** len(obs)} observation sets ({time.perf_counter() - t0:.2f} s)")
+    log.info("path floors up to P = %d: %d cuts (%.2f s)", pmax, len(st.ep_cuts) - before, time.perf_counter() - t0)
 
 
 def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
