@@ -97,6 +97,10 @@ class _State:
     oracle_calls: int = 0
     other_cuts: int = 0  # cuts not kept in ``cuts``: the oracle's own, (E, P) and rho-for-(E, P) cuts
     oracle_time: float = 0.0
+    # TS period vectors with no valid ordering, (run, P, z): a property of z alone, so every later
+    # model of that run gets the cut again (a master at the next clock or period level would
+    # otherwise propose the same vectors anew)
+    period_cuts: list[tuple[str, int, dict[tuple[str, str], int]]] = field(default_factory=list)
 
 
 FORMULATIONS = ("lazy", "decomposed", "monolithic")
@@ -249,6 +253,9 @@ def solve_milp(
             keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
             for cut in st.cuts:
                 _apply_cut(model, graphs, keys, cut)
+            for run, p_z, z in st.period_cuts:
+                if run in graphs and p_z <= plevel:
+                    add_period_nogood(model, run, z)
             for observed, lo, hi in st.ep_cuts:
                 if lo <= plevel:
                     add_observation_period_nogood(model, observed, lo, min(hi, plevel))
@@ -462,6 +469,7 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
             z = _unrealisable_period_vector(inst, model, run, period, decode_budget, st) if lasso is None else None
             if z is not None:
                 add_period_nogood(model, run, z)
+                st.period_cuts.append((run, period, z))
                 st.other_cuts += 1
                 st.log.append(f"  cut {run}'s TS period vector: no ordering of it is a valid period {period}")
                 cut_ts = True
@@ -648,7 +656,8 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
             return _OracleAnswer("none", upto=hi, any_observation=e is None)
     t0 = time.perf_counter()
     st.oracle_calls += 1
-    sub = _State()
+    sub = _State(period_cuts=[c for c in st.period_cuts if c[0] == "xi"])
+    known = len(sub.period_cuts)
     answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub, verbose,
                           t_start, time_limit)
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
@@ -680,6 +689,7 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
             st.decoys[(observed, answer.upto + 1)] = (answer.decoy, answer.gamma)
             answer = _OracleAnswer("none", upto=answer.upto)
     st.iterations += sub.iterations
+    st.period_cuts.extend(sub.period_cuts[known:])
     st.other_cuts += sum(len(c) for c in sub.cuts) + sub.other_cuts
     st.undecided += sub.undecided
     st.decode_steps += sub.decode_steps
@@ -789,6 +799,9 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
         graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, top, ap=gam)
     model, mmap = _fixed_decoy_model(inst, prod, graphs, bounds_base, observed, period,
                                      upto=top if top > period else None)
+    for run, p_z, z in sub.period_cuts:
+        if run == "xi" and period <= p_z <= top:
+            add_period_nogood(model, run, z)
     sub.build_time += time.perf_counter() - tb
     outcome, plan = _cut_loop(inst, prod, model, mmap, graphs, opt, solver, sub, verbose, t_start, time_limit,
                               max_iterations, decode_budget, split=True)
