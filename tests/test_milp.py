@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -178,3 +179,19 @@ def test_prefix_tie_break_is_within_the_documented_gap(rho_layers: bool) -> None
     assert (ref.plan.J_rho, ref.plan.period, ref.plan.prefix_cost) == (5, 5, 0)
     assert (mil.plan.J_rho, mil.plan.period) == (5, 5) and mil.plan.prefix_cost in (0, 2)
     assert mo.certify(inst, mil.plan).ok
+
+
+GOLDEN = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").glob("*.yaml")
+                if "expected:" in p.read_text())
+
+
+@pytest.mark.parametrize("path", GOLDEN, ids=lambda p: p.stem)
+def test_golden_instances_give_their_expected_optimum(path: Path) -> None:
+    """Every saved instance with an ``expected`` block: the default MILP proves exactly that answer."""
+    inst = mo.load_instance(path)
+    expected = inst._cache["expected"]
+    r = mo.solve(inst, method="milp")
+    assert r.status == Status.OPTIMAL and r.plan is not None, r.message
+    got = {"J_star": r.J_star, "J_rho": r.plan.J_rho, "period": r.plan.period, "gamma": r.plan.gamma, "k": r.plan.k}
+    assert {k: got[k] for k in expected if k in got} == {k: v for k, v in expected.items() if k in got}
+    assert mo.certify(inst, r.plan).ok
