@@ -70,6 +70,11 @@ def _reach(start: S, out: Callable[[S], Iterable[tuple[Hashable, int]]], enter: 
     return mask, sorted(closing, key=repr)
 
 
+def _graph_steps(graph: LoopGraph) -> Callable[[tuple[Hashable, ...]], Iterable[tuple[Hashable, int]]]:
+    """Out-steps ``(node, weight)`` of a search state on ``graph`` (its node is element 0)."""
+    return lambda s: ((graph.edges[e][1], graph.edge_weight[e]) for e in graph.out_edges[s[0]])  # type: ignore[index]
+
+
 def _some_subset(options: int, loop_bits: int) -> bool:
     """Is some required set ``T`` (a set bit of ``options``, indexed by T's bits) inside ``loop_bits``?"""
     t = 0
@@ -115,7 +120,12 @@ def decoy_period_floor(prod: Product, graph: LoopGraph, observed: frozenset[str]
     A necessary condition only: a decoy with ``E(xi) = observed`` and period ``P`` has
     ``P ≥`` this floor.  ``graph`` is ``plain_loop_graph(prod)``.
     """
-    ok = admissible_decoy_periods(prod, graph, observed, hi, decoys, max_multiplicity) >> lo
+    return least_admissible(admissible_decoy_periods(prod, graph, observed, hi, decoys, max_multiplicity), lo, hi)
+
+
+def least_admissible(admissible: int, lo: int, hi: int) -> int | None:
+    """The least ``P`` in ``[lo, hi]`` whose bit is set in ``admissible``; None if none."""
+    ok = (admissible >> lo) & ((1 << (hi - lo + 1)) - 1) if hi >= lo else 0
     return None if ok == 0 else lo + (ok & -ok).bit_length() - 1
 
 
@@ -186,9 +196,8 @@ def admissible_decoy_periods(prod: Product, graph: LoopGraph, observed: frozense
         x0 = ob.state_bits[q0]
         assert x0 is not None
         pstart = (x, gbits_of(inst.label(q0)), nodes[x] in prod.accepting, x0, ob.need.get(nodes[x], 0))
-        pmask, pclosing = _reach(
-            pstart, lambda s: ((graph.edges[e][1], graph.edge_weight[e]) for e in graph.out_edges[s[0]]),
-            enter, lambda i, x=x: i == x, (1 << (top + 1)) - 1, through=True)
+        pmask, pclosing = _reach(pstart, _graph_steps(graph), enter, lambda i, x=x: i == x, (1 << (top + 1)) - 1,
+                                 through=True)
         for s, w in pclosing:
             if s[1] and s[2] and _some_subset(s[4], s[3]):
                 prod_ok |= pmask[s] << w
@@ -231,9 +240,7 @@ def single_visit_decoy(prod: Product, graph: LoopGraph, observed: frozenset[str]
             x0 = ob.state_bits[q0]
             assert x0 is not None
             start = (x, gamma in prod.label(nodes[x]), nodes[x] in prod.accepting, x0, ob.need.get(nodes[x], 0))
-            mask, closing = _reach(
-                start, lambda s: ((graph.edges[e][1], graph.edge_weight[e]) for e in graph.out_edges[s[0]]),
-                enter, lambda i, x=x: i == x, limit)
+            mask, closing = _reach(start, _graph_steps(graph), enter, lambda i, x=x: i == x, limit)
             for s, w in closing:
                 if not (s[1] and s[2] and _some_subset(s[4], s[3])) or w > period or not (mask[s] >> (period - w)) & 1:
                     continue

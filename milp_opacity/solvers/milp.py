@@ -54,8 +54,8 @@ from milp_opacity.runs.semantics import observed_set, surveillance_cost
 from milp_opacity.solvers.backends import SolveOutcome, make_solver, run_solver
 from milp_opacity.solvers.decoy_search import (
     admissible_decoy_periods,
-    decoy_period_floor,
     inadmissible_intervals,
+    least_admissible,
     single_visit_decoy,
 )
 from milp_opacity.solvers.plan_builder import build_plan
@@ -101,6 +101,9 @@ class _State:
     # model of that run gets the cut again (a master at the next clock or period level would
     # otherwise propose the same vectors anew)
     period_cuts: list[tuple[str, int, dict[tuple[str, str], int]]] = field(default_factory=list)
+    # E -> (hi, bitset of the periods ≤ hi passing the decoy path conditions): shared by the
+    # master-level floor cuts and the oracle's floor step (both ask at the level's period bound)
+    admissible: dict[frozenset[str], tuple[int, int]] = field(default_factory=dict)
 
 
 FORMULATIONS = ("lazy", "decomposed", "monolithic")
@@ -209,10 +212,9 @@ def solve_milp(
                                  verbose, t_start, time_limit, max_iterations, decode_budget)
     floors_done = 0
     for plevel in _period_levels(int(j_star), pmax):
-        if formulation != "monolithic" and not (incumbent is not None and incumbent.J_rho == j_star):
-            n_cuts = len(st.ep_cuts)
-            _floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done, plevel, st)
-            result.stats["floor_cuts"] = result.stats.get("floor_cuts", 0) + len(st.ep_cuts) - n_cuts
+        if formulation != "monolithic":
+            added = _floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done, plevel, st)
+            result.stats["floor_cuts"] = result.stats.get("floor_cuts", 0) + added
             floors_done = plevel
         # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
         #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
@@ -598,8 +600,18 @@ MAX_FLOOR_OBSERVATIONS = 256  # observation sets whose decoy periods are screene
 MAX_FLOOR_INTERVALS = 16  # per observation set: the longest inadmissible period intervals become master cuts
 
 
+def _admissible(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, observed: frozenset[str], hi: int,
+                st: _State) -> int:
+    """:func:`admissible_decoy_periods` for ``P ≤ hi``, cached per ``E`` (a larger ``hi`` answers a smaller one)."""
+    known = st.admissible.get(observed)
+    if known is None or known[0] < hi:
+        known = (hi, admissible_decoy_periods(prod, xi_graph, observed, hi, list(inst.decoys), mult))  # type: ignore[arg-type]
+        st.admissible[observed] = known
+    return known[1] & ((1 << (hi + 1)) - 1)
+
+
 def _floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, done: int, pmax: int,
-                st: _State) -> None:
+                st: _State) -> int:
     """Master cuts from the decoys' path conditions, for every observation set at once.
 
     For each ``E ⊆ Π_o`` the periods ``P ≤ pmax`` (the new period level) that no closed
@@ -607,18 +619,17 @@ def _floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, d
     level's master is solved, so the master does not propose them one ``E`` at a time
     (each proposal is a master solve and an oracle call).  Intervals inside ``[1, done]``
     (an earlier level's) are not repeated; only the longest are kept; the oracle's own
-    floor covers the rest when asked.
+    floor covers the rest when asked.  Returns the number of cuts added.
     """
     obs = sorted(inst.observable)  # type: ignore[arg-type]
     if 2 ** len(obs) > MAX_FLOOR_OBSERVATIONS:
-        return
+        return 0
     t0 = time.perf_counter()
     before = len(st.ep_cuts)
-    decoys = list(inst.decoys)  # type: ignore[arg-type]
     for r in range(len(obs) + 1):
         for e in itertools.combinations(obs, r):
             observed = frozenset(e)
-            ok = admissible_decoy_periods(prod, xi_graph, observed, pmax, decoys, mult)
+            ok = _admissible(inst, prod, xi_graph, mult, observed, pmax, st)
             fresh = [iv for iv in inadmissible_intervals(ok, pmax) if iv[1] > done]
             gaps = sorted(fresh, key=lambda iv: iv[0] - iv[1])[:MAX_FLOOR_INTERVALS]
             for lo, hi in sorted(gaps):
@@ -630,6 +641,7 @@ def _floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, d
                   f"path floors up to P = {pmax}: {len(st.ep_cuts) - before} (E, P-interval) cuts for "
                   f"{2 ** len(obs)} observation sets ({time.perf_counter() - t0:.2f} s)")
     log.info("path floors up to P = %d: %d cuts (%.2f s)", pmax, len(st.ep_cuts) - before, time.perf_counter() - t0)
+    return len(st.ep_cuts) - before
 
 
 def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
@@ -658,8 +670,11 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     st.oracle_calls += 1
     sub = _State(period_cuts=[c for c in st.period_cuts if c[0] == "xi"])
     known = len(sub.period_cuts)
-    answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub, verbose,
-                          t_start, time_limit)
+    ts = time.perf_counter()
+    admissible = _admissible(inst, prod, xi_graph, bounds_base["max_multiplicity"], observed, top, st)
+    sub.solve_time += time.perf_counter() - ts
+    answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, top, admissible, opt, solver, sub,
+                          verbose, t_start, time_limit)
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
                   f"{answer.outcome if answer else 'nothing'}")
     if answer is None:
@@ -732,14 +747,14 @@ def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGrap
 
 
 def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
-                 observed: frozenset[str], period: int, top: int, opt: Any, solver: str, sub: _State, verbose: bool,
-                 t_start: float, time_limit: float | None) -> _OracleAnswer | None:
+                 observed: frozenset[str], period: int, top: int, admissible: int, opt: Any, solver: str, sub: _State,
+                 verbose: bool, t_start: float, time_limit: float | None) -> _OracleAnswer | None:
     """Cheap answers first: no clocks at all.
 
-    1. Path floor (:func:`decoy_period_floor`): the least ``P₀ ≥ P`` with a closed TS walk
-       and a closed product walk of the right weights through π, γ and acceptance, showing
-       ``E``; no decoy has this ``E`` and a period in ``[P, P₀ - 1]`` (all of ``[P, top]``
-       if there is none).
+    1. Path floor (``admissible``: :func:`admissible_decoy_periods` up to ``top``): the
+       least ``P₀ ≥ P`` with a closed TS walk and a closed product walk of the right weights
+       through π, γ and acceptance, showing ``E``; no decoy has this ``E`` and a period in
+       ``[P, P₀ - 1]`` (all of ``[P, top]`` if there is none).
     2. Without condition (5) the model is a relaxation: its least period ``P₁ ≥ P`` (E fixed)
        refutes ``[P, P₁ - 1]`` the same way.
     3. With one π-position and one γ-position per period, ``J_xi(π) = J_xi(γ) = P`` (k = 1):
@@ -747,9 +762,7 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
     Otherwise (``None``) the exact clock model decides.
     """
     decoys = list(inst.decoys)  # type: ignore[arg-type]
-    ts = time.perf_counter()
-    floor = decoy_period_floor(prod, xi_graph, observed, period, top, decoys, bounds_base["max_multiplicity"])
-    sub.solve_time += time.perf_counter() - ts
+    floor = least_admissible(admissible, period, top)
     if floor is None:
         sub.log.append(f"path floor: no closed walk for a decoy with {period} ≤ P ≤ {top}")
         return _OracleAnswer("none", upto=top)
