@@ -213,3 +213,20 @@ def test_walk_counter_matches_enumeration(seed: int) -> None:
             for d in range(1, 13):
                 n = counter.total(d, [t])
                 assert (n > 0) == (d in answer.weights(t)), (seed, s, t, d)
+
+
+def test_oversized_decoy_monitors_give_way_to_the_lifted_formulation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where nearly every state is a station the monitors outgrow the lifted model: the engine projects their
+    size after the first π-station and falls back (saying so), with the same exact answer."""
+    import milp_opacity.reduce.decoys as decoys
+    from milp_opacity.ts.families import family
+
+    inst = family("case_copies", 3)
+    full = mo.solve(inst, method="milp")
+    assert full.stats.get("formulation") == "stations" and "not applicable" not in full.message
+    monkeypatch.setattr(decoys, "MAX_DECOY_ARCS", 10)
+    small = mo.solve(inst, method="milp")
+    assert "station engine not applicable" in small.message and "decoy monitor graphs" in small.message
+    assert small.status == full.status == mo.Status.OPTIMAL
+    assert (small.objective, small.plan.period) == (full.objective, full.plan.period)
+    assert small.certificate.ok

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from milp_opacity.errors import UnsupportedError
 from milp_opacity.reduce.monitor import MonitorGraph, explore
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.prefixes import StationPrefixes
@@ -22,6 +23,11 @@ from milp_opacity.reduce.segments import single_cycle
 from milp_opacity.reduce.stations import StationGraph
 from milp_opacity.reduce.walks import WalkWeights
 from milp_opacity.runs.lasso import Lasso
+
+MAX_DECOY_ARCS = 800_000
+"""Above this many (projected) monitor arcs the station engine gives way to the lifted formulation: the
+monitors grow with (stations)² × summaries, and where nearly every state is a station (e.g. ``case_copies``,
+dense ``grid`` worlds) they are larger than the lifted model they were meant to avoid (docs/stations.md §5)."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +46,7 @@ class DecoySets:
     """Upper and single-visit decoy period sets per observation (see the module docstring)."""
 
     def __init__(self, sg: StationGraph, prefixes: StationPrefixes, obs_bits: list[int], pi_stations: list[int],
-                 decoys: list[str]) -> None:
+                 decoys: list[str], max_arcs: int | None = None) -> None:
         self.sg, self.prefixes, self.decoys = sg, prefixes, decoys
         n = sg.automaton.num_states
         pi = sg.instance.optimize
@@ -55,10 +61,18 @@ class DecoySets:
 
         self.graphs: dict[int, tuple[MonitorGraph, WalkWeights]] = {}
         self.ends: list[DecoyEnd] = []
-        for x in pi_stations:
+        arcs, max_arcs = 0, MAX_DECOY_ARCS if max_arcs is None else max_arcs
+        for done, x in enumerate(pi_stations):
             start = (x, (0, Relation.identity(n), 0, (0,) * len(decoys)))
             mg = explore([start], lambda v: sg.out_arcs[v], lambda a: sg.arcs[a].dst, lambda a: sg.arcs[a].weights,
                          step)
+            arcs += len(mg.base_arc)
+            projected = arcs * len(pi_stations) // (done + 1)
+            if projected > max_arcs:
+                raise UnsupportedError(
+                    f"the decoy monitor graphs of the station engine would hold about {projected:,} arcs (cap "
+                    f"{max_arcs:,}: {len(sg.stations)} stations, {len(pi_stations)} of them π-stations); the station "
+                    "reduction does not compress this instance enough (formulation='lazy' does not build them)")
             ends = mg.at(x)
             answer = mg.weights_from(mg.index[start], ends, min_arcs=1)
             self.graphs[x] = (mg, answer)

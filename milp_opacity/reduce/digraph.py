@@ -21,6 +21,7 @@ nodes hidden.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from functools import lru_cache
 
 import numpy as np
 
@@ -30,6 +31,13 @@ from milp_opacity.reduce.periods import UPSet
 
 
 def realise(weights: UPSet, allow_zero: bool = False) -> tuple[list[int], int, list[int]]:
+    """See :func:`_realise`; a fresh list each call (callers may extend it)."""
+    plain, p, exits = _realise(weights, allow_zero)
+    return list(plain), p, list(exits)
+
+
+@lru_cache(maxsize=65536)
+def _realise(weights: UPSet, allow_zero: bool = False) -> tuple[tuple[int, ...], int, tuple[int, ...]]:
     """Split a weight set into plain weights, a gadget loop ``p`` and gadget exit weights ``t_r - 1``.
 
     Entry (1) + loops (``k·p``) + exit (``t_r - 1``) weigh ``t_r + k·p``; a tail start ``t_r < 2``
@@ -41,7 +49,7 @@ def realise(weights: UPSet, allow_zero: bool = False) -> tuple[list[int], int, l
         raise ReductionError(f"arc weights must be positive; the weight set {weights} contains 0")
     plain = weights.elements(0, weights.threshold - 1)
     if weights.is_finite():
-        return plain, 0, []
+        return tuple(plain), 0, ()
     p = weights.period
     exits = []
     for t in (weights.threshold + r for r in np.flatnonzero(bs.to_array(weights.tail, p)).tolist()):
@@ -49,7 +57,7 @@ def realise(weights: UPSet, allow_zero: bool = False) -> tuple[list[int], int, l
             plain.append(t)
             t += p
         exits.append(t - 1)
-    return sorted(plain), p, exits
+    return tuple(sorted(plain)), p, tuple(exits)
 
 
 class WeightedDigraph:
@@ -93,7 +101,7 @@ class WeightedDigraph:
         u, v = self._node(u, "arc tail"), self._node(v, "arc head")
         if not isinstance(weights, UPSet):
             raise ReductionError(f"add_arc_set needs a UPSet of weights, got {weights!r}")
-        plain, p, exits = realise(weights)
+        plain, p, exits = _realise(weights)
         idx = len(self._arcs)
         self._arcs.append((u, v, weights))
         self._exp.extend((u, v, w, idx) for w in plain)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
 
+from milp_opacity import limits
 from milp_opacity.reduce.digraph import WeightedDigraph
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.walks import WalkWeights, walk_weights
@@ -82,8 +83,13 @@ def explore(starts: Iterable[State], out_arcs: Callable[[int], Iterable[int]], a
 
     for s in starts:
         start_ids.add(add(s))
+    deadline = limits.current()
+    popped = 0
     while todo:
         i = todo.pop()
+        popped += 1
+        if not popped & 4095:
+            deadline.check("station monitor graphs")
         node, mon = states[i]
         if i not in start_ids and expand is not None and not expand(states[i]):
             continue

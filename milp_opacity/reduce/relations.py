@@ -35,6 +35,10 @@ def bit_indices(mask: int) -> Iterable[int]:
         mask ^= low
 
 
+_THEN: dict[tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...]], Relation] = {}
+_THEN_MAX = 200_000
+
+
 @dataclass(frozen=True)
 class Relation:
     """``rows[b] = (reach, accept)``: the automaton states reachable from ``b`` reading a word, and those
@@ -57,7 +61,17 @@ class Relation:
         return cls(tuple(rows))
 
     def then(self, other: Relation) -> Relation:
-        """The relation of ``self``'s word followed by ``other``'s."""
+        """The relation of ``self``'s word followed by ``other``'s (memoised: monitors compose few distinct
+        relations millions of times)."""
+        key = (self.rows, other.rows)
+        hit = _THEN.get(key)
+        if hit is None:
+            if len(_THEN) >= _THEN_MAX:
+                _THEN.clear()
+            hit = _THEN[key] = self._then(other)
+        return hit
+
+    def _then(self, other: Relation) -> Relation:
         out = []
         for reach, accept in self.rows:
             r2 = a2 = 0

@@ -121,15 +121,18 @@ def single_cycle(s: int, out: dict[int, list[int]] | list[list[int]], weights: l
         seen, todo = {x}, [x]
         while todo:
             v = todo.pop()
-            nxt = [head(a) for a in arcs_of(v)] if forward else [u for u in nodes if any(
-                head(a) == v for a in arcs_of(u))]
+            nxt = [head(a) for a in arcs_of(v)] if forward else preds.get(v, ())
             for y in nxt:
                 if y not in seen:
                     seen.add(y)
                     todo.append(y)
         return seen
 
+    preds: dict[int, list[int]] = {}
     nodes = closure(s, True)
+    for u in nodes:  # predecessors inside the forward closure (an SCC of s lies in it)
+        for a in arcs_of(u):
+            preds.setdefault(head(a), []).append(u)
     scc = nodes & closure(s, False)
     v, total, seen = s, 0, set()
     while v not in seen:
