@@ -71,3 +71,35 @@ def test_set_infeasibility_is_sequence_infeasibility_for_every_period() -> None:
 def test_option_is_declared_and_refused_for_bad_values(case_study: mo.Instance) -> None:
     with pytest.raises(mo.OptionError):
         mo.solve(case_study.with_options(observation="sequence"), set_relaxation="maybe")
+
+
+def test_own_decoy_run_is_the_fallback_plan_when_the_lazy_engine_has_none(case_study: mo.Instance) -> None:
+    """A run that is its own decoy shows its own word: the set engine's single-visit decoys are sequence-opaque
+    plans. With the lazy engine stopped by its budget (no plan), the answer is one of them, certified, feasible."""
+    inst = case_study.with_options(observation="sequence")
+    r = mo.solve(inst, method="milp", decode_budget=1)
+    assert r.status is mo.Status.FEASIBLE and r.plan is not None and "its own decoy" in r.message
+    assert r.plan.rho == r.plan.xi and mo.certify(inst, r.plan).ok
+    assert r.stats["set_relaxation"]["own_decoy"] == {"J_rho": r.plan.J_rho, "period": r.plan.period}
+    assert r.bound == 4 and r.objective >= r.bound  # the set optimum's J: a global lower bound
+    bare = mo.solve(inst, method="milp", decode_budget=1, set_relaxation=False)
+    assert bare.plan is None or (bare.plan.J_rho, bare.plan.period) >= (r.plan.J_rho, r.plan.period)
+
+
+def test_offering_an_own_decoy_never_touches_a_proof_or_a_users_bound(case_study: mo.Instance) -> None:
+    from milp_opacity.solvers.sequence_floor import offer_own_decoy
+
+    inst = case_study.with_options(observation="sequence")
+    own = mo.solve(inst, method="milp", decode_budget=1).plan
+    assert own is not None
+    worse = mo.solve(inst, method="milp", max_period=8)  # a bounded optimum (J = 8)
+    assert worse.status is mo.Status.OPTIMAL_WITHIN_BOUNDS
+    for status in (mo.Status.OPTIMAL, mo.Status.INFEASIBLE):
+        r = mo.Result(method="milp", status=status, termination=mo.Termination.COMPLETED)
+        offer_own_decoy(r, own, None)
+        assert r.status is status and r.plan is None
+    r = mo.Result(method="milp", status=mo.Status.UNKNOWN, termination=mo.Termination.TIME_LIMIT, bound=4.0)
+    offer_own_decoy(r, own, own.period - 1)  # outside the user's max_period: refused
+    assert r.plan is None and r.status is mo.Status.UNKNOWN
+    offer_own_decoy(r, own, None)
+    assert r.plan is own and r.status is mo.Status.FEASIBLE and r.gap == (own.J_rho - 4) / own.J_rho

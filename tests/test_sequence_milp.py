@@ -145,7 +145,10 @@ def test_word_helpers() -> None:
 
 def test_support_found_through_a_costlier_prefix() -> None:
     inst = prefix_order_instance()
-    r = mo.solve(inst, method="milp")
+    default = mo.solve(inst, method="milp")  # the set model's own-decoy run has the set optimum's key: global
+    assert default.status == mo.Status.OPTIMAL and default.certificate.ok
+    assert (default.plan.J_rho, default.plan.period) == (4, 4)
+    r = mo.solve(inst, method="milp", set_relaxation=False)  # the lazy engine's support check on its own
     assert r.status == mo.Status.OPTIMAL and r.certificate.ok
     p = r.plan
     assert (p.J_rho, p.period) == (4, 4) and p.rho.prefix == ("q0", "y1", "y2")

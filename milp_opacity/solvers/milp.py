@@ -56,7 +56,7 @@ from milp_opacity.solvers.milp_report import _report
 from milp_opacity.solvers.milp_sequence import _SequenceOracle
 from milp_opacity.solvers.milp_state import _edge_keys, _OracleAnswer, _State
 from milp_opacity.solvers.options import TIME_LIMIT, VERBOSE, OptionSpec, declare_options
-from milp_opacity.solvers.result import Result, Status, Termination
+from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -128,6 +128,7 @@ def solve_milp(
     fallback = ""
     floor: float | None = None
     relaxation: dict[str, Any] = {}
+    own_decoy: Plan | None = None
     if formulation == "stations" and instance.observation != "set":
         formulation = "lazy"  # the station engine encodes the set observation model: a relaxation of this one
         if set_relaxation:
@@ -138,7 +139,7 @@ def solve_milp(
             if got.result is not None:
                 got.result.wall_time = time.perf_counter() - t_start
                 return got.result
-            floor, relaxation = got.floor, got.stats
+            floor, relaxation, own_decoy = got.floor, got.stats, got.own_decoy
     if formulation == "stations":
         from milp_opacity.solvers.stations import solve_stations
 
@@ -181,6 +182,10 @@ def solve_milp(
         _attach_oracle(eng)
     srch = _search_levels(eng, result, adaptive, max_gap)
     _report(eng, srch, result, mip_gap, max_gap)
+    if own_decoy is not None:
+        from milp_opacity.solvers.sequence_floor import offer_own_decoy
+
+        offer_own_decoy(result, own_decoy, max_period)
     if fallback:
         result.message = fallback + ("; " + result.message if result.message else "")
     return result

@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from milp_opacity import limits
 from milp_opacity.certify.checker import certify
 from milp_opacity.decode.runs import _harmonic_decoy
 from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
@@ -35,7 +36,7 @@ from milp_opacity.solvers.backends import make_solver
 from milp_opacity.solvers.decoy_search import admissible_decoy_periods, single_visit_decoy
 from milp_opacity.solvers.milp_oracle import _decoy_exact, _decoy_quick
 from milp_opacity.solvers.milp_state import _State
-from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.synthesizer.word import plan_word_product
 from milp_opacity.ts.instance import Instance
@@ -57,6 +58,7 @@ class SetRelaxation:
     result: Result | None = None  # a final, global answer for the sequence instance
     floor: float | None = None  # a global lower bound on J_rho
     stats: dict[str, Any] = field(default_factory=dict)
+    own_decoy: Plan | None = None  # the best run found that is its own decoy (rho = xi): sequence-opaque as it is
 
 
 def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None, threads: int | None,
@@ -66,13 +68,18 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
 
     t0 = time.perf_counter()
     budget = CAP if time_limit is None else min(CAP, SHARE * time_limit)
+    collect: dict[str, Any] = {}
     try:
         r = solve_stations(instance.with_options(observation="set"), solver=solver, time_limit=budget,
-                           verbose=verbose, max_iterations=max_iterations, decode_budget=decode_budget, threads=threads)
+                           verbose=verbose, max_iterations=max_iterations, decode_budget=decode_budget, threads=threads,
+                           collect=collect)
     except (UnsupportedError, PeriodSetTooLarge) as exc:
         return SetRelaxation(stats={"outcome": f"not applicable ({exc})", "time": time.perf_counter() - t0})
     out = SetRelaxation(stats={"set_status": r.status.value, "set_J_rho": r.objective,
-                               "set_period": r.plan.period if r.plan else None})
+                               "set_period": r.plan.period if r.plan else None},
+                        own_decoy=_best_own_decoy(instance, collect.get("own_decoys", [])))
+    if out.own_decoy is not None:
+        out.stats["own_decoy"] = {"J_rho": out.own_decoy.J_rho, "period": out.own_decoy.period}
     if r.status is Status.INFEASIBLE:  # global: no decoy at all, whatever the intruder sees
         res = Result(method="milp", status=Status.INFEASIBLE, termination=Termination.COMPLETED, solver=solver,
                      J_star=r.J_star, bound=r.bound)
@@ -82,14 +89,22 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
         out.result, out.stats["outcome"] = res, "infeasible for every period (set model)"
     elif r.status is Status.OPTIMAL and r.plan is not None:
         out.floor = r.plan.J_rho
-        plan = _sequence_opaque(instance, r.plan, solver, threads, time_limit, t0)
+        own = out.own_decoy
+        if own is not None and (own.J_rho, own.period) == (r.plan.J_rho, r.plan.period):
+            plan: Plan | None = own  # a run that is its own decoy with the set optimum's key
+        else:
+            plan = _sequence_opaque(instance, r.plan, solver, threads, time_limit, t0)
         if plan is not None:
             res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=solver,
                          J_star=r.J_star, plan=plan, objective=plan.J_rho, bound=plan.J_rho, gap=0.0)
             res.message = ("the set model's optimum (proven for every period) has a decoy with its word: it is the "
                            "sequence optimum too (a sequence-opaque run is set-opaque with the same key)")
             tie = dict(r.stats.get("tie_breaks", {}))
-            if tie:
+            if tie:  # the set model's prefix claim covers this plan only if its prefix costs the same (or 0)
+                if plan.prefix_cost != 0 and (tie.get("prefix_cost") != "proven"
+                                              or plan.prefix_cost != r.plan.prefix_cost):
+                    tie["prefix_cost"] = ("the plan's own prefix; a cheaper prefix showing the same word may exist: "
+                                          "not proven minimal (docs/semantics.md)")
                 res.stats["tie_breaks"] = tie
             out.result, out.stats["outcome"] = res, "sequence optimum = set optimum"
         else:
@@ -110,7 +125,7 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
 def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | None, time_limit: float | None,
                      t0: float) -> Plan | None:
     """The set optimum's rho with a decoy showing rho's word and period (certified), or None."""
-    rho, period = plan.rho, plan.period
+    rho = plan.rho
     decoys = list(inst.decoys)
     candidates: list[tuple[Lasso, str]] = []
     if plan.xi is not None and plan.gamma is not None:
@@ -122,6 +137,17 @@ def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | Non
         got = _certified(inst, rho, xi, gm)
         if got is not None:
             return got
+    cap = CAP if time_limit is None else min(CAP, SHARE * time_limit)
+    try:
+        with limits.active(limits.Deadline.after(max(0.0, cap - (time.perf_counter() - t0)))):
+            return _word_decoy(inst, plan, solver, threads, cap, t0)
+    except TimeLimitReached:  # the cap (or the solve's own limit): no shortcut, the lazy engine decides
+        return None
+
+
+def _word_decoy(inst: Instance, plan: Plan, solver: str, threads: int | None, cap: float, t0: float) -> Plan | None:
+    """A single-visit or exact decoy on the word product of rho's word (within the relaxation's cap)."""
+    rho, period, decoys = plan.rho, plan.period, list(inst.decoys)
     word = observed_word(inst, rho)
     xw = plan_word_product(inst, word)
     graph = plain_loop_graph(xw)
@@ -133,24 +159,62 @@ def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | Non
         got = _certified(inst, rho, found[0], found[1])
         if got is not None:
             return got
-    left = max(0.0, (CAP if time_limit is None else min(CAP, SHARE * time_limit)) - (time.perf_counter() - t0))
+    left = max(0.0, cap - (time.perf_counter() - t0))
     if left <= 0:
         return None
     opt = make_solver(solver, time_limit=left, mip_gap=0.0, threads=threads, verbose=False)
     bb = {"max_multiplicity": max(1, xw.automaton.num_states), "connectivity": "mixed"}
     sub = _State()
     start = time.perf_counter()
-    try:
-        admissible = admissible_decoy_periods(xw, graph, None, period, decoys, bb["max_multiplicity"])
-        ans = _decoy_quick(inst, xw, graph, bb, None, period, period, admissible, opt, solver, sub, False, start, left)
-        if ans is None:
-            ans = _decoy_exact(inst, xw, build_product(inst, "true"), graph, bb, None, period, period, opt, solver,
-                               sub, False, start, left, 50, 20_000)
-    except TimeLimitReached:
-        return None
+    admissible = admissible_decoy_periods(xw, graph, None, period, decoys, bb["max_multiplicity"])
+    ans = _decoy_quick(inst, xw, graph, bb, None, period, period, admissible, opt, solver, sub, False, start, left)
+    if ans is None:
+        ans = _decoy_exact(inst, xw, build_product(inst, "true"), graph, bb, None, period, period, opt, solver,
+                           sub, False, start, left, 50, 20_000)
     if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:
         return _certified(inst, rho, ans.decoy, ans.gamma)
     return None
+
+
+def _best_own_decoy(inst: Instance, own: list[Plan]) -> Plan | None:
+    """The best of the set engine's runs that are their own decoys, rebuilt and certified in ``inst``'s model."""
+    best: Plan | None = None
+    for p in own:
+        assert p.gamma is not None
+        got = _certified(inst, p.rho, p.rho, p.gamma)
+        if got is not None and (best is None or plan_key(inst, got) < plan_key(inst, best)):
+            best = got
+    return best
+
+
+def offer_own_decoy(result: Result, own: Plan | None, max_period: int | None) -> None:
+    """Give a sequence result the set engine's best own-decoy run when the lazy engine has nothing better.
+
+    A run that is its own decoy shows its own word and period, so it is sequence-opaque: an honest upper
+    bound. A result without a plan, or with an unproven one, becomes ``feasible`` with it (a bounded
+    infeasibility claim stays in the message). Proofs are never touched: a global answer cannot be beaten,
+    and a bounded optimum keeps its plan (the better run lies outside the bound; the message says so).
+    A user's ``max_period`` is a hard limit."""
+    if own is None or result.status.is_global or (max_period is not None and own.period > max_period):
+        return
+    if result.plan is not None and (own.J_rho, own.period, own.prefix_cost) >= (
+            result.plan.J_rho, result.plan.period, result.plan.prefix_cost):
+        return
+    if result.status.is_optimal:
+        result.message += (("; " if result.message else "") + f"a run that is its own decoy, outside the bound, has "
+                           f"J_rho = {own.J_rho} (P = {own.period}): raise max_period to search there")
+        return
+    before = (f"the lazy engine's best was J_rho = {result.plan.J_rho}, P = {result.plan.period}"
+              if result.plan is not None else "the lazy engine found no plan")
+    result.plan, result.objective, result.status = own, own.J_rho, Status.FEASIBLE
+    if result.bound is not None and own.J_rho:
+        result.gap = (own.J_rho - result.bound) / own.J_rho
+    result.bounds = {}
+    result.stats.pop("tie_breaks", None)
+    result.message = (f"plan: a run that is its own decoy (rho = xi, found by the set model's station engine), "
+                      f"J_rho = {own.J_rho}, P = {own.period}; not proven optimal ({before}"
+                      + (f": {result.message}" if result.message else "") + ")")
+    result.settle_scope()
 
 
 def _certified(inst: Instance, rho: Lasso, xi: Lasso, gamma: str) -> Plan | None:

@@ -91,6 +91,7 @@ class _Run:
     levels: list[_Level] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
     cert_failed: bool = False  # a plan failed its certificate: no proof of anything is claimed
+    own_decoys: list[Plan] = field(default_factory=list)  # decoys offered as their own plans (rho = xi)
     solver: str = "highs"
     threads: int | None = None
     verbose: bool = False
@@ -153,8 +154,12 @@ class _Run:
 def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: float | None = None,
                    max_period: int | None = None, verbose: bool = False, max_iterations: int = 500,
                    decode_budget: int = 200_000, threads: int | None = None,
-                   write_model: str | None = None) -> Result:
-    """The station engine (module docstring); raises UnsupportedError when the map cannot be compressed."""
+                   write_model: str | None = None, collect: dict[str, Any] | None = None) -> Result:
+    """The station engine (module docstring); raises UnsupportedError when the map cannot be compressed.
+
+    ``collect`` (a dict) receives ``own_decoys``: the decoys offered as plans by themselves (ρ = ξ), filled
+    as they are found, so a caller keeps them even when the solve stops (the sequence model reuses them:
+    a run that is its own decoy shows its own word)."""
     from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     t0 = time.perf_counter()
@@ -190,6 +195,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     oracle = DecoyOracle(decoys, names, exact, EventGraph(sg, obs_bits, list(instance.decoys)), prefixes)  # type: ignore[arg-type]
     run = _Run(instance, t0, time_limit, max_period, horizon, oracle, names, first_horizon=horizon,
                solver=solver, threads=threads, verbose=verbose, write_model=write_model)
+    if collect is not None:
+        collect["own_decoys"] = run.own_decoys
     result.stats["stations"] = sg.sizes() | {"segments": len(segs.segments), "decoy_loop_ends": len(decoys.ends),
                                              "first_horizon": horizon}
     log.info("stations: %s", result.stats["stations"])
@@ -248,7 +255,9 @@ def _cheap_plans(run: _Run, rho_star: Plan | None, observations: list[int]) -> N
         ans = run.oracle.ask(e, p, run.horizon)
         if ans.outcome == "found":
             assert ans.decoy is not None and ans.gamma is not None
-            run.offer(build_plan(inst, ans.decoy, ans.decoy, ans.gamma), "single-visit decoy as its own plan")
+            own = build_plan(inst, ans.decoy, ans.decoy, ans.gamma)
+            run.own_decoys.append(own)
+            run.offer(own, "single-visit decoy as its own plan")
     if rho_star is not None:
         e = run.bits(observed_set(inst, rho_star.rho))
         if run.max_period is None or rho_star.period <= run.max_period:
@@ -292,7 +301,9 @@ def _decoy_existence(run: _Run, observations: list[int]) -> None:
                 ans = run.oracle.ask(e, p, run.horizon)
                 if ans.outcome == "found":
                     assert ans.decoy is not None and ans.gamma is not None
-                    run.offer(build_plan(run.instance, ans.decoy, ans.decoy, ans.gamma), "least decoy as its own plan")
+                    own = build_plan(run.instance, ans.decoy, ans.decoy, ans.gamma)
+                    run.own_decoys.append(own)
+                    run.offer(own, "least decoy as its own plan")
                 elif ans.outcome == "undecided":
                     run.undecided.append(f"decoy E={sorted(run.oracle.names_of(e))} P={p}: {ans.how}")
                     first_open = p if first_open is None else first_open
