@@ -103,3 +103,26 @@ def test_offering_an_own_decoy_never_touches_a_proof_or_a_users_bound(case_study
     assert r.plan is None and r.status is mo.Status.UNKNOWN
     offer_own_decoy(r, own, None)
     assert r.plan is own and r.status is mo.Status.FEASIBLE and r.gap == (own.J_rho - 4) / own.J_rho
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_seeded_lazy_search_keeps_its_claims(seed: int) -> None:
+    """The own-decoy run seeds the lazy engine's incumbent: its levels search J ≤ J_seed until one covers the
+    seed's period, J < J_seed after. Same answers (key and status) as the unseeded engine within equal bounds."""
+    inst = random_instance(3100 + seed, n_states=4 + seed % 2, observation="sequence", n_aps=4, p_unlabelled=0.1,
+                           extra_edges=3)
+    seeded = mo.solve(inst, max_period=20, price_of_opacity=False)
+    bare = mo.solve(inst, max_period=20, set_relaxation=False, price_of_opacity=False)
+    if seeded.plan is not None:
+        assert mo.certify(inst, seeded.plan).ok
+    if "seed" in seeded.stats:
+        s = seeded.stats["seed"]
+        assert seeded.plan is not None and key(seeded) <= (s["J_rho"], s["period"])
+    if seeded.status.is_optimal and bare.status.is_optimal and seeded.bounds == bare.bounds:
+        assert key(seeded) == key(bare)
+    if bare.status.is_optimal and bare.status is mo.Status.OPTIMAL_WITHIN_BOUNDS and seeded.plan is not None:
+        assert key(seeded) <= key(bare)
+    if seeded.status is mo.Status.OPTIMAL and bare.plan is not None:
+        assert key(seeded) <= key(bare)
+    if seeded.plan is not None and seeded.plan.period <= 20:  # a certified plan inside the bound
+        assert not bare.status.is_infeasible, (seed, bare.message)

@@ -180,8 +180,14 @@ def solve_milp(
     result.stats["xi_graph"] = {"nodes": xi_graph.num_nodes, "edges": xi_graph.num_edges}
     if formulation != "monolithic":
         _attach_oracle(eng)
-    srch = _search_levels(eng, result, adaptive, max_gap)
+    seed = own_decoy if formulation == "lazy" and (max_period is None or own_decoy is None
+                                                   or own_decoy.period <= max_period) else None
+    srch = _search_levels(eng, result, adaptive, max_gap, seed)
     _report(eng, srch, result, mip_gap, max_gap)
+    if seed is not None and result.plan is not None and (result.plan.J_rho, result.plan.period) == (
+            seed.J_rho, seed.period):
+        result.message = ("plan: a run that is its own decoy (rho = xi, found by the set model's station engine)"
+                          + ("; " + result.message if result.message else ""))
     if own_decoy is not None:
         from milp_opacity.solvers.sequence_floor import offer_own_decoy
 
@@ -191,11 +197,19 @@ def solve_milp(
     return result
 
 
-def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | None) -> _Search:
-    """Period levels in turn (raised while time allows when ``adaptive``); a stop keeps the incumbent."""
+def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | None,
+                   seed: Plan | None = None) -> _Search:
+    """Period levels in turn (raised while time allows when ``adaptive``); a stop keeps the incumbent.
+
+    ``seed``: a certified plan to start from (the sequence model's own-decoy run). Levels then search
+    ``J_rho ≤ J_seed`` until one reaches the seed's period (a plan with its ``J`` and a smaller period
+    beats it), ``J_rho < J_seed`` after: the seed is optimal within every level completed past its period."""
     instance, prod, xi_graph, j_star, pmax = eng.instance, eng.prod, eng.xi_graph, eng.j_star, eng.pmax
     formulation, bounds_base = eng.formulation, eng.bounds_base
     srch = _Search()
+    if seed is not None:
+        srch.offer(seed, "optimal")
+        result.stats["seed"] = {"J_rho": seed.J_rho, "period": seed.period, "from": "own-decoy run (set model)"}
     floors_done = 0
     levels = _period_levels(int(j_star), pmax)
     while levels:
@@ -216,7 +230,8 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
         if not srch.stop:
             srch.proven_level = plevel  # every plan with P <= plevel has been accounted for
         srch.prev_level = plevel
-        if srch.stop or (srch.incumbent is not None and srch.incumbent.J_rho == j_star):
+        if srch.stop or (srch.incumbent is not None and srch.incumbent.J_rho == j_star
+                         and srch.incumbent.period <= plevel):
             break
         if not levels and adaptive and eng.pmax < RAISE_CAP * pmax and _time_left(eng) > 0:
             eng.pmax = 2 * eng.pmax  # the bound was searched in full: search twice as far (a user's is hard)
@@ -275,9 +290,12 @@ def _level_tasks(eng: _Engine, srch: _Search, plevel: int) -> list[int | None]:
         # no decoy-only model: rho's master proposes (E, P), the decoy oracle answers (lazily)
         return list(_gap_levels(j_star, min(eng.gap_cap, plevel)))
     if srch.incumbent is not None:
-        # decoys exist here (the incumbent's has a smaller period): skip the decoy-only model and
-        # look directly for a strictly better J with the full model
-        hi_later = min(eng.gap_cap, plevel, int(srch.incumbent.J_rho) - 1)
+        # decoys exist here: skip the decoy-only model and look directly for a better plan with the
+        # full model: a strictly better J once a completed level covers the incumbent's period (found
+        # in a level, it does); the same J too before that (a seed from outside the levels), since a
+        # plan with that J and a smaller period would beat it
+        covered = srch.prev_level is not None and srch.incumbent.period <= srch.prev_level
+        hi_later = min(eng.gap_cap, plevel, int(srch.incumbent.J_rho) - (1 if covered else 0))
         return [hi_later] if hi_later >= j_star else []
     # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
     #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
