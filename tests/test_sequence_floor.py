@@ -86,23 +86,13 @@ def test_own_decoy_run_is_the_fallback_plan_when_the_lazy_engine_has_none(case_s
     assert bare.plan is None or (bare.plan.J_rho, bare.plan.period) >= (r.plan.J_rho, r.plan.period)
 
 
-def test_offering_an_own_decoy_never_touches_a_proof_or_a_users_bound(case_study: mo.Instance) -> None:
-    from milp_opacity.solvers.sequence_floor import offer_own_decoy
-
+def test_a_seed_outside_the_users_bound_is_not_used(case_study: mo.Instance) -> None:
     inst = case_study.with_options(observation="sequence")
     own = mo.solve(inst, method="milp", decode_budget=1).plan
-    assert own is not None
-    worse = mo.solve(inst, method="milp", max_period=8)  # a bounded optimum (J = 8)
-    assert worse.status is mo.Status.OPTIMAL_WITHIN_BOUNDS
-    for status in (mo.Status.OPTIMAL, mo.Status.INFEASIBLE):
-        r = mo.Result(method="milp", status=status, termination=mo.Termination.COMPLETED)
-        offer_own_decoy(r, own, None)
-        assert r.status is status and r.plan is None
-    r = mo.Result(method="milp", status=mo.Status.UNKNOWN, termination=mo.Termination.TIME_LIMIT, bound=4.0)
-    offer_own_decoy(r, own, own.period - 1)  # outside the user's max_period: refused
-    assert r.plan is None and r.status is mo.Status.UNKNOWN
-    offer_own_decoy(r, own, None)
-    assert r.plan is own and r.status is mo.Status.FEASIBLE and r.gap == (own.J_rho - 4) / own.J_rho
+    assert own is not None and own.period == 8
+    r = mo.solve(inst, method="milp", max_period=7)  # the own-decoy run (P = 8) lies outside
+    assert "seed" not in r.stats and (r.plan is None or r.plan.period <= 7)
+    assert r.status is mo.Status.INFEASIBLE_WITHIN_BOUNDS and r.bounds == {"max_period": 7}
 
 
 @pytest.mark.parametrize("seed", range(12))

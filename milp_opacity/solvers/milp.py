@@ -188,10 +188,6 @@ def solve_milp(
             seed.J_rho, seed.period):
         result.message = ("plan: a run that is its own decoy (rho = xi, found by the set model's station engine)"
                           + ("; " + result.message if result.message else ""))
-    if own_decoy is not None:
-        from milp_opacity.solvers.sequence_floor import offer_own_decoy
-
-        offer_own_decoy(result, own_decoy, max_period)
     if fallback:
         result.message = fallback + ("; " + result.message if result.message else "")
     return result

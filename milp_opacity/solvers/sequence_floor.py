@@ -187,36 +187,6 @@ def _best_own_decoy(inst: Instance, own: list[Plan]) -> Plan | None:
     return best
 
 
-def offer_own_decoy(result: Result, own: Plan | None, max_period: int | None) -> None:
-    """Give a sequence result the set engine's best own-decoy run when the lazy engine has nothing better.
-
-    A run that is its own decoy shows its own word and period, so it is sequence-opaque: an honest upper
-    bound. A result without a plan, or with an unproven one, becomes ``feasible`` with it (a bounded
-    infeasibility claim stays in the message). Proofs are never touched: a global answer cannot be beaten,
-    and a bounded optimum keeps its plan (the better run lies outside the bound; the message says so).
-    A user's ``max_period`` is a hard limit."""
-    if own is None or result.status.is_global or (max_period is not None and own.period > max_period):
-        return
-    if result.plan is not None and (own.J_rho, own.period, own.prefix_cost) >= (
-            result.plan.J_rho, result.plan.period, result.plan.prefix_cost):
-        return
-    if result.status.is_optimal:
-        result.message += (("; " if result.message else "") + f"a run that is its own decoy, outside the bound, has "
-                           f"J_rho = {own.J_rho} (P = {own.period}): raise max_period to search there")
-        return
-    before = (f"the lazy engine's best was J_rho = {result.plan.J_rho}, P = {result.plan.period}"
-              if result.plan is not None else "the lazy engine found no plan")
-    result.plan, result.objective, result.status = own, own.J_rho, Status.FEASIBLE
-    if result.bound is not None and own.J_rho:
-        result.gap = (own.J_rho - result.bound) / own.J_rho
-    result.bounds = {}
-    result.stats.pop("tie_breaks", None)
-    result.message = (f"plan: a run that is its own decoy (rho = xi, found by the set model's station engine), "
-                      f"J_rho = {own.J_rho}, P = {own.period}; not proven optimal ({before}"
-                      + (f": {result.message}" if result.message else "") + ")")
-    result.settle_scope()
-
-
 def _certified(inst: Instance, rho: Lasso, xi: Lasso, gamma: str) -> Plan | None:
     p = build_plan(inst, rho, xi, gamma)
     return p if certify(inst, p).ok else None
