@@ -292,6 +292,8 @@ def _level_tasks(eng: _Engine, srch: _Search, plevel: int) -> list[int | None]:
         # plan with that J and a smaller period would beat it
         covered = srch.prev_level is not None and srch.incumbent.period <= srch.prev_level
         hi_later = min(eng.gap_cap, plevel, int(srch.incumbent.J_rho) - (1 if covered else 0))
+        if not covered:  # as without an incumbent: the cheap J <= J* clock first, then up to the seed's J
+            return list(_gap_levels(j_star, hi_later)) if hi_later >= j_star else []
         return [hi_later] if hi_later >= j_star else []
     # 1. decoy-only model: is there a decoy at all with P <= plevel?  Its best one is an
     #    opaque plan by itself (rho = xi), hence an upper bound on J_rho.
