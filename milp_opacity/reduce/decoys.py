@@ -46,7 +46,7 @@ class DecoySets:
     """Upper and single-visit decoy period sets per observation (see the module docstring)."""
 
     def __init__(self, sg: StationGraph, prefixes: StationPrefixes, obs_bits: list[int], pi_stations: list[int],
-                 decoys: list[str], max_arcs: int | None = None) -> None:
+                 decoys: list[str]) -> None:
         self.sg, self.prefixes, self.decoys = sg, prefixes, decoys
         n = sg.automaton.num_states
         pi = sg.instance.optimize
@@ -61,17 +61,17 @@ class DecoySets:
 
         self.graphs: dict[int, tuple[MonitorGraph, WalkWeights]] = {}
         self.ends: list[DecoyEnd] = []
-        arcs, max_arcs = 0, MAX_DECOY_ARCS if max_arcs is None else max_arcs
+        arcs = 0
         for done, x in enumerate(pi_stations):
             start = (x, (0, Relation.identity(n), 0, (0,) * len(decoys)))
             mg = explore([start], lambda v: sg.out_arcs[v], lambda a: sg.arcs[a].dst, lambda a: sg.arcs[a].weights,
                          step)
             arcs += len(mg.base_arc)
             projected = arcs * len(pi_stations) // (done + 1)
-            if projected > max_arcs:
+            if projected > MAX_DECOY_ARCS:
                 raise UnsupportedError(
                     f"the decoy monitor graphs of the station engine would hold about {projected:,} arcs (cap "
-                    f"{max_arcs:,}: {len(sg.stations)} stations, {len(pi_stations)} of them π-stations); the station "
+                    f"{MAX_DECOY_ARCS:,}: {len(sg.stations)} stations, {len(pi_stations)} of them π-stations); the station "
                     "reduction does not compress this instance enough (formulation='lazy' does not build them)")
             ends = mg.at(x)
             answer = mg.weights_from(mg.index[start], ends, min_arcs=1)

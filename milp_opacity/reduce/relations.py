@@ -35,7 +35,7 @@ def bit_indices(mask: int) -> Iterable[int]:
         mask ^= low
 
 
-_THEN: dict[tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...]], Relation] = {}
+_THEN: dict[tuple[Relation, Relation], Relation] = {}
 _THEN_MAX = 200_000
 
 
@@ -63,7 +63,7 @@ class Relation:
     def then(self, other: Relation) -> Relation:
         """The relation of ``self``'s word followed by ``other``'s (memoised: monitors compose few distinct
         relations millions of times)."""
-        key = (self.rows, other.rows)
+        key = (self, other)
         hit = _THEN.get(key)
         if hit is None:
             if len(_THEN) >= _THEN_MAX:

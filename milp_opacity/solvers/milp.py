@@ -180,8 +180,8 @@ def solve_milp(
     result.stats["xi_graph"] = {"nodes": xi_graph.num_nodes, "edges": xi_graph.num_edges}
     if formulation != "monolithic":
         _attach_oracle(eng)
-    seed = own_decoy if formulation == "lazy" and (max_period is None or own_decoy is None
-                                                   or own_decoy.period <= max_period) else None
+    # the set relaxation's own-decoy run starts the search, unless it lies outside a user's bound
+    seed = own_decoy if own_decoy is not None and (max_period is None or own_decoy.period <= max_period) else None
     srch = _search_levels(eng, result, adaptive, max_gap, seed)
     _report(eng, srch, result, mip_gap, max_gap)
     if seed is not None and result.plan is not None and (result.plan.J_rho, result.plan.period) == (
