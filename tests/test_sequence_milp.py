@@ -160,9 +160,13 @@ def test_support_found_through_a_costlier_prefix() -> None:
 def test_letter_order_alone_separates_the_models() -> None:
     inst = letter_order_instance()
     assert mo.solve(inst.with_options(observation="set")).objective == 5
-    r = mo.solve(inst, method="milp")
+    r = mo.solve(inst, method="milp", set_relaxation=False)
     assert r.status.is_optimal and (r.plan.J_rho, r.plan.period) == (8, 8) and r.certificate.ok
     assert r.stats["sequence"]["support_cut"] >= 1  # rho's ring was cut on its word, not on its set or counts
+    # the bigram relaxation sees the order too (g s ≠ g u): it settles the instance for every period
+    g = mo.solve(inst, method="milp")
+    assert g.status is mo.Status.OPTIMAL and (g.plan.J_rho, g.plan.period) == (8, 8) and g.certificate.ok
+    assert g.stats["set_relaxation"]["bigrams"]["outcome"].startswith("sequence optimum")
     ref = mo.solve(inst, method="reference", max_loop_steps=10)
     assert (ref.plan.J_rho, ref.plan.period) == (8, 8)
 
@@ -233,7 +237,7 @@ def test_every_word_cut_is_safe(name: str, monkeypatch: pytest.MonkeyPatch) -> N
         return ans
 
     monkeypatch.setattr(milp_sequence._SequenceOracle, "__call__", spy)
-    r = mo.solve(inst, method="milp", max_period=max_period)
+    r = mo.solve(inst, method="milp", max_period=max_period, set_relaxation=False)  # the lazy oracle's cuts
     cuts = [(p, a) for p, a in answers if a.outcome == "no_support"]
     if name != "prefix_order":  # there the first support has an opaque run: nothing may be cut
         assert cuts, "no cut to check: the instance no longer exercises the word oracle"

@@ -15,6 +15,7 @@ from milp_opacity.errors import InstanceError, PlanError
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import (
     observation,
+    observed_set,
     period,
     run_prefix_cost,
     satisfies,
@@ -191,3 +192,25 @@ def _show(obs: Any) -> str:
     if isinstance(obs, frozenset):
         return "{" + ", ".join(sorted(obs)) + "}"
     return str(obs)
+
+
+def certify_loop_counted(instance: Instance, plan: Plan, loop_only: frozenset[str]) -> Certificate:
+    """:func:`certify` for a ``set`` intruder that counts ``loop_only`` propositions only on the loops.
+
+    The letter-history relaxation of the sequence model (:mod:`milp_opacity.reduce.letter_history`)
+    asks its plans this; condition 3 is decided on the observations with those propositions counted
+    where they recur, every other condition as :func:`certify` decides it.
+    """
+    cert = certify(instance, plan)
+    if plan.xi is None:
+        return cert
+    fails = [f for f in cert.failures if f.condition not in ("same_observation", "claimed_values")
+             or (f.condition == "claimed_values" and "observation" not in f.message)]
+    seen = observed_set(instance, plan.rho, loop_only=loop_only)
+    seen_xi = observed_set(instance, plan.xi, loop_only=loop_only)
+    if seen != seen_xi:
+        fails.append(Failure("same_observation", f"the intruder can tell rho from xi: rho shows {_show(seen)}, "
+                             f"xi shows {_show(seen_xi)} (counting {_show(loop_only)} on the loops only)",
+                             {"rho": seen, "xi": seen_xi}))
+    return Certificate(not fails, fails, cert.computed | {"observation": seen, "xi_observation": seen_xi},
+                       cert.opacity_checked)

@@ -61,10 +61,15 @@ def surveillance_cost(inst: Instance, lasso: Lasso | Sequence[str], ap: str) -> 
     return max(g) if g else INF
 
 
-def observed_set(inst: Instance, lasso: Lasso) -> frozenset[str]:
-    """``E(r)``: every observable proposition seen along the whole run, prefix included."""
+def observed_set(inst: Instance, lasso: Lasso, *, loop_only: frozenset[str] = frozenset()) -> frozenset[str]:
+    """``E(r)``: every observable proposition seen along the whole run, prefix included.
+
+    Propositions in ``loop_only`` count only where the run shows them infinitely often, i.e. on its
+    loop (the letter-history relaxation of the sequence model, :mod:`milp_opacity.reduce.letter_history`)."""
     out: set[str] = set()
-    for q in lasso.prefix + lasso.loop:
+    for q in lasso.prefix:
+        out |= inst.observed(q) - loop_only
+    for q in lasso.loop:
         out |= inst.observed(q)
     return frozenset(out)
 

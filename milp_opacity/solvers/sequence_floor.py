@@ -30,6 +30,7 @@ from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import build_product
+from milp_opacity.reduce.letter_history import HistoryLift, lift_history, project
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_word
 from milp_opacity.solvers.backends import make_solver
@@ -49,6 +50,16 @@ CAP = 3.0
 """... and at most this many seconds (also without a time limit): it is a shortcut, the proof is elsewhere.
 The station engine proves most set instances in well under a second; one it cannot prove would
 otherwise keep raising its horizon."""
+LIFT_CAP = 8.0
+"""Seconds from the start of the relaxation (the plain set model's time included) the bigram lift may run until ..."""
+LIFT_MIN, LIFT_FACTOR = 5.0, 8.0
+"""... and for at most ``LIFT_MIN + LIFT_FACTOR × the plain station engine's time`` (measured: 3.8 s for the lift of
+``grid_seq`` 6, whose plain engine took 0.16 s: its observations have 15 propositions, not 3); where it cannot
+(a level with infinitely many candidate periods) it would spend all it is given.  It runs only after a global
+plain optimum that is not sequence-opaque: where the plain engine is bounded, the lift (same structure, more
+states) is bounded too."""
+LIFT_MAX_STATES = 100_000
+"""The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
 
 
 @dataclass
@@ -63,58 +74,31 @@ class SetRelaxation:
 
 def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None, threads: int | None,
                    verbose: bool, max_iterations: int, decode_budget: int) -> SetRelaxation:
-    """Solve the ``set`` version with the station engine and keep what holds for the ``sequence`` one."""
-    from milp_opacity.solvers.stations import solve_stations
-
+    """Solve the ``set`` version with the station engine, then its bigram lift, and keep what holds here."""
     t0 = time.perf_counter()
+    out = SetRelaxation()
     budget = CAP if time_limit is None else min(CAP, SHARE * time_limit)
-    collect: dict[str, Any] = {}
-    try:
-        r = solve_stations(instance.with_options(observation="set"), solver=solver, time_limit=budget,
-                           verbose=verbose, max_iterations=max_iterations, decode_budget=decode_budget, threads=threads,
-                           collect=collect)
-    except (UnsupportedError, PeriodSetTooLarge) as exc:
-        return SetRelaxation(stats={"outcome": f"not applicable ({exc})", "time": time.perf_counter() - t0})
-    out = SetRelaxation(stats={"set_status": r.status.value, "set_J_rho": r.objective,
-                               "set_period": r.plan.period if r.plan else None},
-                        own_decoy=_best_own_decoy(instance, collect.get("own_decoys", [])))
+    kw = dict(solver=solver, threads=threads, verbose=verbose, max_iterations=max_iterations,
+              decode_budget=decode_budget)
+    done = _stage(instance, out, None, budget, t0, time_limit, **kw)
+    out.stats.update(out.stats.pop("stage", {}))
+    if not done and out.stats.get("set_status") == Status.OPTIMAL.value:
+        used = time.perf_counter() - t0
+        cap = LIFT_CAP if time_limit is None else min(LIFT_CAP, SHARE * time_limit)
+        budget2 = min(cap - used, LIFT_MIN + LIFT_FACTOR * out.stats["engine_time"])
+        lift = lift_history(instance, 2, max_states=LIFT_MAX_STATES) if budget2 > 0.2 else None
+        if lift is None:
+            out.stats["bigrams"] = {"outcome": "not run (" + ("no time left" if budget2 <= 0.2 else
+                                                              f"lift above {LIFT_MAX_STATES} states") + ")"}
+        else:
+            _stage(instance, out, lift, budget2, time.perf_counter(), time_limit, **kw)
+            out.stats["bigrams"] = out.stats.pop("stage", {})
+            if out.result is None and "outcome" in out.stats["bigrams"]:
+                out.stats["outcome"] = out.stats["bigrams"]["outcome"]
     if out.own_decoy is not None:
         out.stats["own_decoy"] = {"J_rho": out.own_decoy.J_rho, "period": out.own_decoy.period}
-    if r.status is Status.INFEASIBLE:  # global: no decoy at all, whatever the intruder sees
-        res = Result(method="milp", status=Status.INFEASIBLE, termination=Termination.COMPLETED, solver=solver,
-                     J_star=r.J_star, bound=r.bound)
-        res.message = ("no opaque plan for any period: the set model has none (proven for every period), and a run "
-                       "opaque to the sequence intruder would be opaque to the set one"
-                       + (f" ({r.message})" if r.message else ""))
-        out.result, out.stats["outcome"] = res, "infeasible for every period (set model)"
-    elif r.status is Status.OPTIMAL and r.plan is not None:
-        out.floor = r.plan.J_rho
-        own = out.own_decoy
-        if own is not None and (own.J_rho, own.period) == (r.plan.J_rho, r.plan.period):
-            plan: Plan | None = own  # a run that is its own decoy with the set optimum's key
-        else:
-            plan = _sequence_opaque(instance, r.plan, solver, threads, time_limit, t0)
-        if plan is not None:
-            res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=solver,
-                         J_star=r.J_star, plan=plan, objective=plan.J_rho, bound=plan.J_rho, gap=0.0)
-            res.message = ("the set model's optimum (proven for every period) has a decoy with its word: it is the "
-                           "sequence optimum too (a sequence-opaque run is set-opaque with the same key)")
-            tie = dict(r.stats.get("tie_breaks", {}))
-            if tie:  # the set model's prefix claim covers this plan only if its prefix costs the same (or 0)
-                if plan.prefix_cost != 0 and (tie.get("prefix_cost") != "proven"
-                                              or plan.prefix_cost != r.plan.prefix_cost):
-                    tie["prefix_cost"] = ("the plan's own prefix; a cheaper prefix showing the same word may exist: "
-                                          "not proven minimal (docs/semantics.md)")
-                res.stats["tie_breaks"] = tie
-            out.result, out.stats["outcome"] = res, "sequence optimum = set optimum"
-        else:
-            out.stats["outcome"] = f"global lower bound J_rho ≥ {out.floor} (set optimum; its rho shows no decoy's word)"
-    else:
-        if r.bound is not None:
-            out.floor = r.bound
-        out.stats["outcome"] = f"set model {r.status.value}: lower bound {out.floor}"
     out.stats["time"] = round(time.perf_counter() - t0, 3)
-    log.info("set relaxation: %s (%.2f s)", out.stats["outcome"], out.stats["time"])
+    log.info("set relaxation: %s (%.2f s)", out.stats.get("outcome"), out.stats["time"])
     if out.result is not None:
         out.result.stats["set_relaxation"] = out.stats
         out.result.wall_time = time.perf_counter() - t0
@@ -122,7 +106,82 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     return out
 
 
-def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | None, time_limit: float | None,
+def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, budget: float, t0: float,
+           time_limit: float | None, *, solver: str, threads: int | None, verbose: bool, max_iterations: int,
+           decode_budget: int) -> bool:
+    """One relaxation (the ``set`` model, or its bigram lift) on the station engine; True if it settled the answer.
+
+    Writes its facts into ``out``: a global result, a higher floor, a better own-decoy run; its
+    statistics into ``out.stats["stage"]``.
+    """
+    from milp_opacity.solvers.stations import solve_stations
+
+    model = "set model" if lift is None else "bigram set model"
+    target = instance.with_options(observation="set") if lift is None else lift.instance
+    hidden = frozenset() if lift is None else lift.loop_only
+    back = (lambda r: r) if lift is None else (lambda r: project(lift, r))
+    collect: dict[str, Any] = {}
+    stats: dict[str, Any] = {}
+    out.stats["stage"] = stats
+    if lift is not None:
+        stats["lift"] = {"states": lift.instance.num_states, "edges": lift.instance.num_edges,
+                         "grams": len(lift.grams)}
+    te = time.perf_counter()
+    try:
+        r = solve_stations(target, solver=solver, time_limit=budget, verbose=verbose, max_iterations=max_iterations,
+                           decode_budget=decode_budget, threads=threads, collect=collect, prefix_hidden=hidden)
+    except (UnsupportedError, PeriodSetTooLarge) as exc:
+        stats.update(outcome=f"not applicable ({exc})", time=round(time.perf_counter() - t0, 3))
+        return False
+    stats["engine_time"] = round(time.perf_counter() - te, 3)
+    stats.update(set_status=r.status.value, set_J_rho=r.objective, set_period=r.plan.period if r.plan else None)
+    own = _best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
+    if own is not None and (out.own_decoy is None or plan_key(instance, own) < plan_key(instance, out.own_decoy)):
+        out.own_decoy = own
+    if r.status is Status.INFEASIBLE:  # global: no decoy at all, whatever the intruder sees
+        res = Result(method="milp", status=Status.INFEASIBLE, termination=Termination.COMPLETED, solver=solver,
+                     J_star=r.J_star, bound=r.bound)
+        res.message = (f"no opaque plan for any period: the {model} has none (proven for every period), and a run "
+                       "opaque to the sequence intruder would be opaque to it" + (f" ({r.message})" if r.message else ""))
+        out.result = res
+        stats.update(outcome=f"infeasible for every period ({model})", time=round(time.perf_counter() - t0, 3))
+        return True
+    if r.status is Status.OPTIMAL and r.plan is not None:
+        out.floor = max(out.floor or 0, r.plan.J_rho)
+        assert r.plan.xi is not None and r.plan.gamma is not None
+        found = build_plan(instance, back(r.plan.rho), back(r.plan.xi), r.plan.gamma)
+        best = out.own_decoy
+        if best is not None and (best.J_rho, best.period) == (r.plan.J_rho, r.plan.period):
+            plan: Plan | None = best  # a run that is its own decoy with the relaxation's optimum key
+        else:
+            plan = _sequence_opaque(instance, found, solver, threads, min(budget, time.perf_counter() - t0 + CAP), t0)
+        if plan is not None:
+            res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=solver,
+                         J_star=r.J_star, plan=plan, objective=plan.J_rho, bound=plan.J_rho, gap=0.0)
+            res.message = (f"the {model}'s optimum (proven for every period) has a decoy with its word: it is the "
+                           "sequence optimum too (a sequence-opaque run is opaque to that model with the same key"
+                           + ("" if lift is None else "; docs/formulation.md, step 0 (e)") + ")")
+            tie = dict(r.stats.get("tie_breaks", {}))
+            if tie:  # the relaxation's prefix claim covers this plan only if its prefix costs the same (or 0)
+                if plan.prefix_cost != 0 and (tie.get("prefix_cost") != "proven" or lift is not None
+                                              or plan.prefix_cost != r.plan.prefix_cost):
+                    tie["prefix_cost"] = ("the plan's own prefix; a cheaper prefix showing the same word may exist: "
+                                          "not proven minimal (docs/semantics.md)")
+                res.stats["tie_breaks"] = tie
+            out.result = res
+            stats.update(outcome="sequence optimum = " + ("set" if lift is None else "bigram set model") + " optimum",
+                         time=round(time.perf_counter() - t0, 3))
+            return True
+        stats["outcome"] = f"global lower bound J_rho ≥ {out.floor} ({model} optimum; its rho shows no decoy's word)"
+    else:
+        if r.bound is not None and r.bound > (out.floor or 0):
+            out.floor = r.bound
+        stats["outcome"] = f"{model} {r.status.value}: lower bound {out.floor}"
+    stats["time"] = round(time.perf_counter() - t0, 3)
+    return False
+
+
+def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | None, cap: float,
                      t0: float) -> Plan | None:
     """The set optimum's rho with a decoy showing rho's word and period (certified), or None."""
     rho = plan.rho
@@ -137,7 +196,6 @@ def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | Non
         got = _certified(inst, rho, xi, gm)
         if got is not None:
             return got
-    cap = CAP if time_limit is None else min(CAP, SHARE * time_limit)
     try:
         with limits.active(limits.Deadline.after(max(0.0, cap - (time.perf_counter() - t0)))):
             return _word_decoy(inst, plan, solver, threads, cap, t0)
@@ -176,12 +234,12 @@ def _word_decoy(inst: Instance, plan: Plan, solver: str, threads: int | None, ca
     return None
 
 
-def _best_own_decoy(inst: Instance, own: list[Plan]) -> Plan | None:
+def _best_own_decoy(inst: Instance, own: list[tuple[Lasso, str | None]]) -> Plan | None:
     """The best of the set engine's runs that are their own decoys, rebuilt and certified in ``inst``'s model."""
     best: Plan | None = None
-    for p in own:
-        assert p.gamma is not None
-        got = _certified(inst, p.rho, p.rho, p.gamma)
+    for rho, gamma in own:
+        assert gamma is not None
+        got = _certified(inst, rho, rho, gamma)
         if got is not None and (best is None or plan_key(inst, got) < plan_key(inst, best)):
             best = got
     return best

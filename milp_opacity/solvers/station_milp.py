@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 from milp_opacity.formulation.export import model_size
 from milp_opacity.reduce.segments import RhoLoops, SegmentGraph
 from milp_opacity.runs.lasso import Lasso
+from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan
 
 if TYPE_CHECKING:
@@ -79,7 +80,7 @@ def final_level_by_milp(run: _Run, segs: SegmentGraph, prefixes: Any) -> None:
     inc = run.incumbent
     assert inc is not None and inc.xi is not None and inc.gamma is not None
     rl = RhoLoops(segs, prefixes, int(inc.J_rho))
-    e = run.bits(inc.observation if isinstance(inc.observation, frozenset) else frozenset())
+    e = run.bits(observed_set(run.instance, inc.rho, loop_only=run.prefix_hidden))
     loop = cheapest_by_milp(run, rl, e, inc.period)
     if loop is not None:
         run.offer(build_plan(run.instance, loop, inc.xi, inc.gamma), "station MILP at the incumbent's level")

@@ -23,7 +23,7 @@ from typing import Any
 
 from milp_opacity import limits, progress
 from milp_opacity.buchi.translate import buchi
-from milp_opacity.certify.checker import certify
+from milp_opacity.certify.checker import certify, certify_loop_counted
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.reduce.decoys import DecoySets
 from milp_opacity.reduce.event_search import EventGraph
@@ -92,6 +92,7 @@ class _Run:
     log: list[str] = field(default_factory=list)
     cert_failed: bool = False  # a plan failed its certificate: no proof of anything is claimed
     own_decoys: list[Plan] = field(default_factory=list)  # decoys offered as their own plans (rho = xi)
+    prefix_hidden: frozenset[str] = frozenset()  # observables the intruder counts on the loop only (see solve_stations)
     solver: str = "highs"
     threads: int | None = None
     verbose: bool = False
@@ -119,7 +120,8 @@ class _Run:
 
     def offer(self, plan: Plan, how: str) -> bool:
         if self.incumbent is None or plan_key(self.instance, plan) < plan_key(self.instance, self.incumbent):
-            cert = certify(self.instance, plan)
+            cert = certify(self.instance, plan) if not self.prefix_hidden else \
+                certify_loop_counted(self.instance, plan, self.prefix_hidden)
             if not cert.ok:  # would be a bug in a reduction's inverse map: then nothing is claimed proven
                 self.log.append(f"plan from {how} FAILED certification ({cert.failed_conditions}); dropped")
                 self.undecided.append(f"{how}: certificate failed")
@@ -154,12 +156,19 @@ class _Run:
 def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: float | None = None,
                    max_period: int | None = None, verbose: bool = False, max_iterations: int = 500,
                    decode_budget: int = 200_000, threads: int | None = None,
-                   write_model: str | None = None, collect: dict[str, Any] | None = None) -> Result:
+                   write_model: str | None = None, collect: dict[str, Any] | None = None,
+                   prefix_hidden: frozenset[str] = frozenset()) -> Result:
     """The station engine (module docstring); raises UnsupportedError when the map cannot be compressed.
 
     ``collect`` (a dict) receives ``own_decoys``: the decoys offered as plans by themselves (ρ = ξ), filled
     as they are found, so a caller keeps them even when the solve stops (the sequence model reuses them:
-    a run that is its own decoy shows its own word)."""
+    a run that is its own decoy shows its own word).
+
+    ``prefix_hidden``: observable propositions the intruder counts only where a run shows them infinitely
+    often (on its loop), for the letter-history relaxation of the sequence model
+    (:mod:`milp_opacity.reduce.letter_history`).  The prefix table then leaves them out of its shown sets,
+    every plan is checked in that semantics, and the exact decoy MILP (whole-run semantics) is not
+    consulted: where the station sets cannot decide, the answer stays undecided."""
     from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     t0 = time.perf_counter()
@@ -181,7 +190,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     deadline.check("station reduction")
     names = sorted(instance.observable)  # type: ignore[arg-type]
     obs_bits = [sum(1 << names.index(a) for a in instance.observed(q)) for q in sg.stations]
-    prefixes = station_prefixes(sg, obs_bits)
+    hidden_bits = sum(1 << names.index(a) for a in prefix_hidden)
+    prefixes = station_prefixes(sg, [b & ~hidden_bits for b in obs_bits])
     pis = [i for i, q in enumerate(sg.stations) if instance.optimize in instance.label(q)]
     decoys = DecoySets(sg, prefixes, obs_bits, pis, list(instance.decoys))  # type: ignore[arg-type]
     deadline.check("decoy period sets")
@@ -191,10 +201,11 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     horizon = station_horizon(sg, int(j_star))
     if max_period is not None:
         horizon = min(horizon, max_period)
-    exact = ExactFallback(instance, solver, time_limit, t0, verbose, max_iterations, decode_budget)
+    exact = None if prefix_hidden else ExactFallback(instance, solver, time_limit, t0, verbose, max_iterations,
+                                                     decode_budget)
     oracle = DecoyOracle(decoys, names, exact, EventGraph(sg, obs_bits, list(instance.decoys)), prefixes)  # type: ignore[arg-type]
     run = _Run(instance, t0, time_limit, max_period, horizon, oracle, names, first_horizon=horizon,
-               solver=solver, threads=threads, verbose=verbose, write_model=write_model)
+               solver=solver, threads=threads, verbose=verbose, write_model=write_model, prefix_hidden=prefix_hidden)
     if collect is not None:
         collect["own_decoys"] = run.own_decoys
     result.stats["stations"] = sg.sizes() | {"segments": len(segs.segments), "decoy_loop_ends": len(decoys.ends),
@@ -259,7 +270,7 @@ def _cheap_plans(run: _Run, rho_star: Plan | None, observations: list[int]) -> N
             run.own_decoys.append(own)
             run.offer(own, "single-visit decoy as its own plan")
     if rho_star is not None:
-        e = run.bits(observed_set(inst, rho_star.rho))
+        e = run.bits(observed_set(inst, rho_star.rho, loop_only=run.prefix_hidden))
         if run.max_period is None or rho_star.period <= run.max_period:
             ans = run.oracle.ask(e, rho_star.period, run.horizon)
             if ans.outcome == "found":
