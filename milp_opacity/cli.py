@@ -320,6 +320,12 @@ def cmd_info(args: argparse.Namespace) -> int:
         from milp_opacity.synthesizer.word import coupling_sizes
 
         info["sequence_coupling"] = coupling_sizes(instance)
+        from milp_opacity.reduce.letter_history import lift_history
+        from milp_opacity.solvers.sequence_floor import LIFT_MAX_STATES
+
+        lift = lift_history(instance, 2, max_states=LIFT_MAX_STATES)
+        info["bigram_lift"] = None if lift is None else {
+            "states": lift.instance.num_states, "edges": lift.instance.num_edges, "bigrams": len(lift.grams)}
     if args.json:
         sys.stdout.write(_dumps(info))
         return EXIT_OK
@@ -354,6 +360,10 @@ def cmd_info(args: argparse.Namespace) -> int:
         if pp is not None:
             print(f"  prefix pairs (decoy state, observer state) with equal words: {pp['states']} states / "
                   f"{pp['edges']} edges (each loop word adds its positions)")
+        lift = info["bigram_lift"]
+        print("  bigram lift (the set model that also sees recurring letter pairs, docs/formulation.md step 0 (e)): "
+              + (f"{lift['states']} states / {lift['edges']} edges, {lift['bigrams']} gram propositions" if lift
+                 else "above its size cap, not built"))
     return EXIT_OK
 
 

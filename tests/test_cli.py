@@ -129,6 +129,8 @@ def test_info_reports_the_sequence_coupling(tmp_path: Path) -> None:
     assert "sequence_coupling" not in json.loads(cli("info", CASE, "--json").stdout)  # set model: nothing of it
     human = cli("info", str(seq))
     assert "sequence coupling" in human.stdout and "prefix pairs" in human.stdout
+    assert info["bigram_lift"] == {"states": 10, "edges": 16, "bigrams": 6}  # (state, letter before) pairs
+    assert "bigram lift" in human.stdout and "10 states / 16 edges" in human.stdout
 
 
 def test_methods() -> None:

@@ -152,3 +152,18 @@ def test_lift_refuses_bad_orders_and_stops_at_its_size_cap() -> None:
     with pytest.raises(ValueError, match="order"):
         lift_history(inst, 0)
     assert lift_history(inst, 2, max_states=5) is None
+
+
+def test_global_only_stops_where_no_global_answer_is_in_reach(case_study: mo.Instance) -> None:
+    """The case study's lift has a level (J 4) with infinitely many candidate periods (ρ = (q0 q2 q1)^m is a power
+    for every m ≥ 2, so each is refuted on its own): the engine would widen its horizon forever."""
+    lift = lift_history(case_study.with_options(observation="sequence"), 2)
+    assert lift is not None
+    quick = solve_stations(lift.instance, time_limit=60, prefix_hidden=lift.loop_only, global_only=True)
+    assert quick.status is mo.Status.OPTIMAL_WITHIN_BOUNDS and quick.termination is mo.Termination.COMPLETED
+    assert quick.stats["final_horizon"] == quick.stats["stations"]["first_horizon"]  # no widening
+    assert (quick.plan.J_rho, quick.plan.period) == (8, 8)
+    level4 = next(lv for lv in quick.stats["levels"] if lv["lambda"] == 4)
+    assert any("k ≥ 0" in s for s in level4["candidate_sets"].values())  # the infinite candidate family
+    slow = solve_stations(lift.instance, time_limit=2, prefix_hidden=lift.loop_only)
+    assert slow.stats["final_horizon"] > slow.stats["stations"]["first_horizon"]

@@ -51,13 +51,13 @@ CAP = 3.0
 The station engine proves most set instances in well under a second; one it cannot prove would
 otherwise keep raising its horizon."""
 LIFT_CAP = 8.0
-"""Seconds from the start of the relaxation (the plain set model's time included) the bigram lift may run until ..."""
-LIFT_MIN, LIFT_FACTOR = 5.0, 8.0
-"""... and for at most ``LIFT_MIN + LIFT_FACTOR × the plain station engine's time`` (measured: 3.8 s for the lift of
-``grid_seq`` 6, whose plain engine took 0.16 s: its observations have 15 propositions, not 3); where it cannot
-(a level with infinitely many candidate periods) it would spend all it is given.  It runs only after a global
-plain optimum that is not sequence-opaque: where the plain engine is bounded, the lift (same structure, more
-states) is bounded too."""
+"""Seconds from the start of the relaxation (the plain set model's time included) the bigram lift may run until
+(within ``SHARE`` of a time limit).  It runs only after a global plain optimum that is not sequence-opaque (where
+the plain engine is bounded, the lift, with the same structure and more states, is bounded too), and both stop
+as soon as a level below their incumbent has infinitely many open candidate periods (``global_only``): only
+global answers are used, and such a level is never done.  Measured: the lift of ``grid_seq`` 6 settles its
+answer in 3.8 s (the plain engine took 0.16 s: the lift's observations have 15 propositions, not 3); the case
+study's stops after 0.8 s."""
 LIFT_MAX_STATES = 100_000
 """The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
 
@@ -85,7 +85,7 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     if not done and out.stats.get("set_status") == Status.OPTIMAL.value:
         used = time.perf_counter() - t0
         cap = LIFT_CAP if time_limit is None else min(LIFT_CAP, SHARE * time_limit)
-        budget2 = min(cap - used, LIFT_MIN + LIFT_FACTOR * out.stats["engine_time"])
+        budget2 = cap - used
         lift = lift_history(instance, 2, max_states=LIFT_MAX_STATES) if budget2 > 0.2 else None
         if lift is None:
             out.stats["bigrams"] = {"outcome": "not run (" + ("no time left" if budget2 <= 0.2 else
@@ -129,7 +129,8 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
     te = time.perf_counter()
     try:
         r = solve_stations(target, solver=solver, time_limit=budget, verbose=verbose, max_iterations=max_iterations,
-                           decode_budget=decode_budget, threads=threads, collect=collect, prefix_hidden=hidden)
+                           decode_budget=decode_budget, threads=threads, collect=collect, prefix_hidden=hidden,
+                           global_only=True)  # only global answers are used: stop when none is in reach
     except (UnsupportedError, PeriodSetTooLarge) as exc:
         stats.update(outcome=f"not applicable ({exc})", time=round(time.perf_counter() - t0, 3))
         return False

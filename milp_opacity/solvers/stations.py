@@ -93,6 +93,7 @@ class _Run:
     cert_failed: bool = False  # a plan failed its certificate: no proof of anything is claimed
     own_decoys: list[Plan] = field(default_factory=list)  # decoys offered as their own plans (rho = xi)
     prefix_hidden: frozenset[str] = frozenset()  # observables the intruder counts on the loop only (see solve_stations)
+    global_only: bool = False  # stop once a level below the incumbent has infinitely many open candidate periods
     solver: str = "highs"
     threads: int | None = None
     verbose: bool = False
@@ -157,7 +158,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
                    max_period: int | None = None, verbose: bool = False, max_iterations: int = 500,
                    decode_budget: int = 200_000, threads: int | None = None,
                    write_model: str | None = None, collect: dict[str, Any] | None = None,
-                   prefix_hidden: frozenset[str] = frozenset()) -> Result:
+                   prefix_hidden: frozenset[str] = frozenset(), global_only: bool = False) -> Result:
     """The station engine (module docstring); raises UnsupportedError when the map cannot be compressed.
 
     ``collect`` (a dict) receives ``own_decoys``: the decoys offered as plans by themselves (ρ = ξ), filled
@@ -168,7 +169,11 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     often (on its loop), for the letter-history relaxation of the sequence model
     (:mod:`milp_opacity.reduce.letter_history`).  The prefix table then leaves them out of its shown sets,
     every plan is checked in that semantics, and the exact decoy MILP (whole-run semantics) is not
-    consulted: where the station sets cannot decide, the answer stays undecided."""
+    consulted: where the station sets cannot decide, the answer stays undecided.
+
+    ``global_only``: stop widening the horizon once a level below the incumbent's ``J`` has infinitely many
+    candidate periods left (it can never be done, so no answer can be global): for callers that want a
+    global answer or nothing, quickly (the sequence model's relaxations)."""
     from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     t0 = time.perf_counter()
@@ -205,7 +210,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
                                                      decode_budget)
     oracle = DecoyOracle(decoys, names, exact, EventGraph(sg, obs_bits, list(instance.decoys)), prefixes)  # type: ignore[arg-type]
     run = _Run(instance, t0, time_limit, max_period, horizon, oracle, names, first_horizon=horizon,
-               solver=solver, threads=threads, verbose=verbose, write_model=write_model, prefix_hidden=prefix_hidden)
+               solver=solver, threads=threads, verbose=verbose, write_model=write_model, prefix_hidden=prefix_hidden,
+               global_only=global_only)
     if collect is not None:
         collect["own_decoys"] = run.own_decoys
     result.stats["stations"] = sg.sizes() | {"segments": len(segs.segments), "decoy_loop_ends": len(decoys.ends),
@@ -351,7 +357,7 @@ def _lexicographic_search(run: _Run, segs: SegmentGraph, prefixes: Any, observat
     searches: dict[int, _LevelSearch] = {}
     while run.incumbent is not None:
         lam = lam_values.min_geq(j_star)
-        open_below = False
+        open_below = open_infinite = False
         while lam is not None and run.incumbent is not None and lam <= run.incumbent.J_rho:
             if run.out_of_time():
                 return
@@ -369,14 +375,16 @@ def _lexicographic_search(run: _Run, segs: SegmentGraph, prefixes: Any, observat
                 if run.stopped is not None:
                     return
                 open_below = open_below or not ls.done
+                open_infinite = open_infinite or (not ls.done and lam < run.incumbent.J_rho
+                                                  and any(not st.is_finite() for st in ls.sets.values()))
             if ls.level.plan_period is not None:
                 break  # a plan at this λ: larger λ cannot do better
             lam = lam_values.min_geq(lam + 1)
         inc = run.incumbent
         if inc is not None and inc.J_rho in searches:
             run.incumbent_level_exact = searches[inc.J_rho].level.upto >= inc.period - 1
-        if not open_below or not run.widen():
-            return
+        if not open_below or (run.global_only and open_infinite) or not run.widen():
+            return  # (global_only: such a level is never done, so no answer here can be global)
 
 
 def _search_level(run: _Run, ls: _LevelSearch) -> None:
