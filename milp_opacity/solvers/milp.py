@@ -207,7 +207,8 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
         srch.offer(seed, "optimal")
         result.stats["seed"] = {"J_rho": seed.J_rho, "period": seed.period, "from": "own-decoy run (set model)"}
     floors_done = 0
-    levels = _period_levels(int(j_star), pmax)
+    base = int(result.J_star) if result.J_star is not None and not math.isinf(result.J_star) else int(j_star)
+    levels = _period_ladder(base, int(j_star), pmax, None if seed is None else seed.period)
     while levels:
         plevel = levels.pop(0)
         progress.report("milp", best=srch.incumbent.J_rho if srch.incumbent else None, bound=j_star, level=plevel,
@@ -419,6 +420,17 @@ def _period_levels(j_star: int, pmax: int) -> list[int]:
         levels.append(p)
         p *= 2
     return levels + [pmax]
+
+
+def _period_ladder(j_base: int, floor: int, pmax: int, seed_period: int | None = None) -> list[int]:
+    """The period levels of a search: doubling from the unconstrained ``J*`` (``j_base``), not from a raised
+    global lower bound — a floor above ``J*`` (the sequence relaxations) only drops the levels below it
+    (``P ≥ J ≥ floor``) and does not coarsen the ladder — plus the seed's period, the least level that can
+    prove the seed optimal (within it)."""
+    levels = [p for p in _period_levels(min(j_base, floor), pmax) if p >= floor]
+    if seed_period is not None and floor <= seed_period < pmax:
+        levels = sorted(set(levels) | {seed_period})
+    return levels
 
 
 def _gap_levels(j_star: int, hi: int) -> list[int]:

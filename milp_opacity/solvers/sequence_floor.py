@@ -12,6 +12,11 @@ global answers says something global about the ``sequence`` model:
   on rho's word product) it *is* the ``sequence`` optimum;
 * a bounded ``set`` answer still gives its global lower bound on ``J_rho``.
 
+Where the plain ``set`` model leaves the answer open (a global optimum whose rho shows no decoy's
+word), the same is asked of the *bigram* ``set`` model (``reduce/letter_history.py``): an intruder
+that also sees which letter pairs recur in the word, still a relaxation and stronger; its global
+answers are used the same way (docs/formulation.md step 0 (e)).
+
 Only global facts are used; nothing here is a heuristic.  The lazy sequence engine then runs
 with the lower bound (or does not run, when the answer is already proven).
 """
