@@ -60,9 +60,8 @@ LIFT_CAP = 8.0
 (within ``SHARE`` of a time limit).  It runs only after a global plain optimum that is not sequence-opaque (where
 the plain engine is bounded, the lift, with the same structure and more states, is bounded too), and both stop
 as soon as a level below their incumbent has infinitely many open candidate periods (``global_only``): only
-global answers are used, and such a level is never done.  Measured: the lift of ``grid_seq`` 6 settles its
-answer in 3.8 s (the plain engine took 0.16 s: the lift's observations have 15 propositions, not 3); the case
-study's stops after 0.8 s."""
+global answers are used, and such a level is never done.  Measured: ``grid_seq`` 6 is settled in 1.7 s, the
+case study's lift stops after 0.8 s."""
 LIFT_MAX_STATES = 100_000
 """The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
 
@@ -132,12 +131,22 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         stats["lift"] = {"states": lift.instance.num_states, "edges": lift.instance.num_edges,
                          "grams": len(lift.grams)}
     te = time.perf_counter()
-    try:
-        r = solve_stations(target, solver=solver, time_limit=budget, verbose=verbose, max_iterations=max_iterations,
-                           decode_budget=decode_budget, threads=threads, collect=collect, prefix_hidden=hidden,
-                           global_only=True)  # only global answers are used: stop when none is in reach
+    try:  # the budget is a deadline for every phase (construction included), not only for the search
+        with limits.active(limits.Deadline.after(max(0.0, budget))):
+            r = solve_stations(target, solver=solver, time_limit=budget, verbose=verbose,
+                               max_iterations=max_iterations, decode_budget=decode_budget, threads=threads,
+                               collect=collect, prefix_hidden=hidden,
+                               global_only=True,  # only global answers are used: stop when none is in reach
+                               prefix_milp=lift is None)  # the lift's prefix costs do not transfer
     except (UnsupportedError, PeriodSetTooLarge) as exc:
         stats.update(outcome=f"not applicable ({exc})", time=round(time.perf_counter() - t0, 3))
+        return False
+    except TimeLimitReached as exc:  # its budget ran out while building: nothing global from it
+        stats.update(outcome=f"stopped by its budget ({budget:.1f} s) in {exc.phase}",
+                     time=round(time.perf_counter() - t0, 3))
+        own = _best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
+        if own is not None and (out.own_decoy is None or plan_key(instance, own) < plan_key(instance, out.own_decoy)):
+            out.own_decoy = own
         return False
     stats["engine_time"] = round(time.perf_counter() - te, 3)
     stats.update(set_status=r.status.value, set_J_rho=r.objective, set_period=r.plan.period if r.plan else None)

@@ -94,6 +94,7 @@ class _Run:
     own_decoys: list[Plan] = field(default_factory=list)  # decoys offered as their own plans (rho = xi)
     prefix_hidden: frozenset[str] = frozenset()  # observables the intruder counts on the loop only (see solve_stations)
     global_only: bool = False  # stop once a level below the incumbent has infinitely many open candidate periods
+    prefix_milp: bool = True  # the station MILP for the cheapest prefix (the third criterion)
     solver: str = "highs"
     threads: int | None = None
     verbose: bool = False
@@ -158,7 +159,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
                    max_period: int | None = None, verbose: bool = False, max_iterations: int = 500,
                    decode_budget: int = 200_000, threads: int | None = None,
                    write_model: str | None = None, collect: dict[str, Any] | None = None,
-                   prefix_hidden: frozenset[str] = frozenset(), global_only: bool = False) -> Result:
+                   prefix_hidden: frozenset[str] = frozenset(), global_only: bool = False,
+                   prefix_milp: bool = True) -> Result:
     """The station engine (module docstring); raises UnsupportedError when the map cannot be compressed.
 
     ``collect`` (a dict) receives ``own_decoys``: the decoys offered as plans by themselves (ρ = ξ), filled
@@ -173,7 +175,10 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
 
     ``global_only``: stop widening the horizon once a level below the incumbent's ``J`` has infinitely many
     candidate periods left (it can never be done, so no answer can be global): for callers that want a
-    global answer or nothing, quickly (the sequence model's relaxations)."""
+    global answer or nothing, quickly (the sequence model's relaxations).
+
+    ``prefix_milp=False``: no station MILP for the cheapest prefix (the prefix-cost tie-break is then not
+    proven; for the bigram lift, whose prefix costs do not transfer, and whose MILPs can be large)."""
     from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     t0 = time.perf_counter()
@@ -211,7 +216,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     oracle = DecoyOracle(decoys, names, exact, EventGraph(sg, obs_bits, list(instance.decoys)), prefixes)  # type: ignore[arg-type]
     run = _Run(instance, t0, time_limit, max_period, horizon, oracle, names, first_horizon=horizon,
                solver=solver, threads=threads, verbose=verbose, write_model=write_model, prefix_hidden=prefix_hidden,
-               global_only=global_only)
+               global_only=global_only, prefix_milp=prefix_milp)
     if collect is not None:
         collect["own_decoys"] = run.own_decoys
     result.stats["stations"] = sg.sizes() | {"segments": len(segs.segments), "decoy_loop_ends": len(decoys.ends),
@@ -234,7 +239,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
             _decoy_existence(run, observations)
         if run.incumbent is not None and run.stopped is None:
             _lexicographic_search(run, segs, prefixes, observations, int(j_star))
-        if run.incumbent is not None and not run.milp["solves"] and not run.out_of_time():
+        if run.incumbent is not None and not run.milp["solves"] and run.prefix_milp and not run.out_of_time():
             final_level_by_milp(run, segs, prefixes)
     except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent; report what is proven
         run.stopped = Termination.TIME_LIMIT if isinstance(stop, TimeLimitReached) else Termination.INTERRUPTED
@@ -415,7 +420,7 @@ def _search_level(run: _Run, ls: _LevelSearch) -> None:
                 assert ans.decoy is not None and ans.gamma is not None and isinstance(rho, Lasso)
                 plans.append(build_plan(inst, rho, ans.decoy, ans.gamma))
                 run.offer(plans[-1], f"λ = {level.lam}, P = {p} (decoded loop)")  # kept whatever the MILP does
-                best_loop = cheapest_by_milp(run, ls.loops, e, p)
+                best_loop = cheapest_by_milp(run, ls.loops, e, p) if run.prefix_milp else None
                 if best_loop is not None:
                     plans.append(build_plan(inst, best_loop, ans.decoy, ans.gamma))
         if plans:
