@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -123,7 +124,7 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
     model = "set model" if lift is None else "bigram set model"
     target = instance.with_options(observation="set") if lift is None else lift.instance
     hidden = frozenset() if lift is None else lift.loop_only
-    back = (lambda r: r) if lift is None else (lambda r: project(lift, r))
+    back: Callable[[Lasso], Lasso] = (lambda r: r) if lift is None else (lambda r: project(lift, r))
     collect: dict[str, Any] = {}
     stats: dict[str, Any] = {}
     out.stats["stage"] = stats
@@ -144,15 +145,11 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
     except TimeLimitReached as exc:  # its budget ran out while building: nothing global from it
         stats.update(outcome=f"stopped by its budget ({budget:.1f} s) in {exc.phase}",
                      time=round(time.perf_counter() - t0, 3))
-        own = _best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
-        if own is not None and (out.own_decoy is None or plan_key(instance, own) < plan_key(instance, out.own_decoy)):
-            out.own_decoy = own
+        _keep_own_decoys(instance, out, collect, back)
         return False
     stats["engine_time"] = round(time.perf_counter() - te, 3)
     stats.update(set_status=r.status.value, set_J_rho=r.objective, set_period=r.plan.period if r.plan else None)
-    own = _best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
-    if own is not None and (out.own_decoy is None or plan_key(instance, own) < plan_key(instance, out.own_decoy)):
-        out.own_decoy = own
+    _keep_own_decoys(instance, out, collect, back)
     if r.status is Status.INFEASIBLE:  # global: no decoy at all, whatever the intruder sees
         res = Result(method="milp", status=Status.INFEASIBLE, termination=Termination.COMPLETED, solver=solver,
                      J_star=r.J_star, bound=r.bound)
@@ -194,6 +191,14 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         stats["outcome"] = f"{model} {r.status.value}: lower bound {out.floor}"
     stats["time"] = round(time.perf_counter() - t0, 3)
     return False
+
+
+def _keep_own_decoys(instance: Instance, out: SetRelaxation, collect: dict[str, Any],
+                     back: Callable[[Lasso], Lasso]) -> None:
+    """The stage's runs that are their own decoys, mapped back and certified here; the best one overall is kept."""
+    own = _best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
+    if own is not None and (out.own_decoy is None or plan_key(instance, own) < plan_key(instance, out.own_decoy)):
+        out.own_decoy = own
 
 
 def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | None, cap: float,
