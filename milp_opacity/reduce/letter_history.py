@@ -32,6 +32,7 @@ class HistoryLift:
     """The lifted instance and what maps its runs back."""
 
     instance: Instance
+    source: Instance  # the TS it lifts
     order: int  # k: the grams' length
     origin: dict[str, str]  # lifted state -> state of the original TS
     grams: dict[str, tuple[Letter, ...]]  # fresh proposition -> the gram it names
@@ -48,9 +49,8 @@ def lift_history(inst: Instance, order: int, *, max_states: int | None = None) -
     if order < 1:
         raise ValueError(f"order is a gram length ≥ 1, got {order}")
     keep = order - 1
-    used = set(inst.propositions) | set(inst.states)  # type: ignore[arg-type]
     stem = GRAM_PREFIX
-    while any(p.startswith(stem) for p in used):
+    while any(p.startswith(stem) for p in inst.propositions):  # type: ignore[union-attr]
         stem = "_" + stem
     succ: dict[str, list[tuple[str, int]]] = {q: [] for q in inst.states}
     for (s, t), w in inst.edges.items():  # type: ignore[union-attr]
@@ -84,8 +84,7 @@ def lift_history(inst: Instance, order: int, *, max_states: int | None = None) -
         if max_states is not None and len(names) > max_states:
             return None
         q, h = todo.popleft()
-        letter = inst.observed(q)
-        nh = ((*h, letter)[-keep:] if keep else ()) if letter else h
+        nh = _after(h, inst.observed(q), keep)
         src = names[(q, h)]
         for t, w in succ[q]:
             edges.append((src, name(t, nh), w))
@@ -95,7 +94,14 @@ def lift_history(inst: Instance, order: int, *, max_states: int | None = None) -
         observation="set", name=f"{inst.name}_grams{order}",
         propositions=sorted(inst.propositions) + sorted(grams.values()),  # type: ignore[arg-type]
         mission_hoa=inst.mission_hoa)
-    return HistoryLift(lifted, order, origin, {v: k for k, v in grams.items()}, names)
+    return HistoryLift(lifted, inst, order, origin, {v: k for k, v in grams.items()}, names)
+
+
+def _after(h: tuple[Letter, ...], letter: Letter, keep: int) -> tuple[Letter, ...]:
+    """The letter history after a state showing ``letter`` (the last ``keep`` letters; empty letters are deleted)."""
+    if not letter:
+        return h
+    return (*h, letter)[-keep:] if keep else ()
 
 
 def project(lift: HistoryLift, run: Lasso) -> Lasso:
@@ -106,17 +112,13 @@ def project(lift: HistoryLift, run: Lasso) -> Lasso:
 def lift_run(lift: HistoryLift, run: Lasso) -> Lasso:
     """The lifted run standing for ``run`` (its loop unrolled until the letter history repeats)."""
     keep = lift.order - 1
-    inst_observed = {q: frozenset(a for a in lift.instance.states[n] if a in lift.instance.observable
-                                  and a not in lift.grams) for (q, _), n in lift.names.items()}
     h: tuple[Letter, ...] = ()
     out: list[str] = []
 
     def step(q: str) -> None:
         nonlocal h
         out.append(lift.names[(q, h)])
-        letter = inst_observed[q]
-        if letter:
-            h = (*h, letter)[-keep:] if keep else ()
+        h = _after(h, lift.source.observed(q), keep)
 
     for q in run.prefix:
         step(q)

@@ -85,7 +85,7 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     budget = CAP if time_limit is None else min(CAP, SHARE * time_limit)
     kw = dict(solver=solver, threads=threads, verbose=verbose, max_iterations=max_iterations,
               decode_budget=decode_budget)
-    done = _stage(instance, out, None, budget, t0, time_limit, **kw)
+    done = _stage(instance, out, None, budget, t0, **kw)
     out.stats.update(out.stats.pop("stage", {}))
     if not done and out.stats.get("set_status") == Status.OPTIMAL.value:
         used = time.perf_counter() - t0
@@ -96,7 +96,7 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
             out.stats["bigrams"] = {"outcome": "not run (" + ("no time left" if budget2 <= 0.2 else
                                                               f"lift above {LIFT_MAX_STATES} states") + ")"}
         else:
-            _stage(instance, out, lift, budget2, time.perf_counter(), time_limit, **kw)
+            _stage(instance, out, lift, budget2, time.perf_counter(), **kw)
             out.stats["bigrams"] = out.stats.pop("stage", {})
             if out.result is None and "outcome" in out.stats["bigrams"]:
                 out.stats["outcome"] = out.stats["bigrams"]["outcome"]
@@ -111,8 +111,8 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     return out
 
 
-def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, budget: float, t0: float,
-           time_limit: float | None, *, solver: str, threads: int | None, verbose: bool, max_iterations: int,
+def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, budget: float, t0: float, *,
+           solver: str, threads: int | None, verbose: bool, max_iterations: int,
            decode_budget: int) -> bool:
     """One relaxation (the ``set`` model, or its bigram lift) on the station engine; True if it settled the answer.
 
