@@ -124,3 +124,23 @@ def test_backend_failures_are_reported_not_raised(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setattr(backends, "_call_backend", boom)
     out = run_solver(None, "cbc", _model(), verbose=False, time_limit=None)
     assert out.status == "error" and "solver binary crashed" in out.log
+
+
+def test_a_model_transferred_first_still_sees_cuts_added_before_its_next_solve() -> None:
+    """HiGHS gets a new model in two steps (transfer, then solve with what is left of the limit, appsi's change
+    scan off for that one solve); a re-solve after a new constraint must see it (the scan is restored)."""
+    import pyomo.environ as pyo
+
+    from milp_opacity.solvers.backends import make_solver, run_solver
+
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(within=pyo.NonNegativeIntegers, bounds=(0, 10))
+    m.obj = pyo.Objective(expr=m.x)
+    m.cuts = pyo.ConstraintList()
+    opt = make_solver("highs", time_limit=30, mip_gap=0, threads=1, verbose=False)
+    assert run_solver(opt, "highs", m, verbose=False, time_limit=30).status == "optimal"
+    assert pyo.value(m.x) == 0
+    m.cuts.add(m.x >= 3)
+    assert run_solver(opt, "highs", m, verbose=False, time_limit=30).status == "optimal"
+    assert round(pyo.value(m.x)) == 3
+    assert opt.update_config.check_for_new_or_removed_constraints  # restored after the first solve

@@ -212,3 +212,22 @@ def test_golden_instances_give_their_expected_optimum(path: Path) -> None:
     got = {"J_star": r.J_star, "J_rho": r.plan.J_rho, "period": r.plan.period, "gamma": r.plan.gamma, "k": r.plan.k}
     assert {k: got[k] for k in expected if k in got} == {k: v for k, v in expected.items() if k in got}
     assert mo.certify(inst, r.plan).ok
+
+
+def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo.Instance,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """Building and transferring a master cannot be interrupted: a model projected (from the largest one built) to
+    take longer than the time left is not started; the solve stops by its time limit, claiming nothing more."""
+    from milp_opacity.solvers.milp_state import _State
+
+    st = _State()
+    assert milp_mod._projected_build(st, 10**6) == 0.0  # nothing calibrated yet: never refused
+    st.build_sample = (10_000, 0.5)
+    assert milp_mod._projected_build(st, 10_000) == 0.0  # no larger than a model built: never refused
+    assert milp_mod._projected_build(st, 40_000) == pytest.approx(milp_mod.TRANSFER_FACTOR * 2.0)
+    monkeypatch.setattr(milp_mod, "SAMPLE_EDGES", 1)
+    monkeypatch.setattr(milp_mod, "TRANSFER_FACTOR", 1e9)
+    inst = case_study.with_options(observation="sequence")  # its lazy search needs a second, larger master
+    r = mo.solve(inst, formulation="lazy", time_limit=60, price_of_opacity=False)
+    assert r.termination is mo.Termination.TIME_LIMIT and r.status is mo.Status.UNKNOWN
+    assert [(lv["max_period"], lv["max_gap"]) for lv in r.stats["levels"]] == [(8, 4)]  # the first one only

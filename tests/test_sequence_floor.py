@@ -127,3 +127,40 @@ def test_period_ladder_keeps_its_steps_above_a_raised_floor() -> None:
     assert _period_ladder(6, 20, 200) == [24, 48, 96, 192, 200]
     assert _period_ladder(6, 20, 200, 29) == [24, 29, 48, 96, 192, 200]
     assert _period_ladder(6, 20, 200, 300) == [24, 48, 96, 192, 200]  # a seed beyond the bound adds nothing
+
+
+def test_key_floor_excludes_exactly_the_keys_below_it() -> None:
+    """(J, P) ≥ (j, p) lexicographically, on a toy model with the master's variable names."""
+    import pyomo.environ as pyo
+
+    from milp_opacity.formulation.milp_model import add_key_floor
+    from milp_opacity.solvers.backends import make_solver, run_solver
+
+    def best(jmax: int, j_min: int = 0) -> tuple[int, int]:
+        m = pyo.ConcreteModel()
+        m.period = pyo.Var(within=pyo.PositiveIntegers, bounds=(1, 20))
+        m.J_rho = pyo.Var(within=pyo.NonNegativeReals, bounds=(0, jmax))
+        m.gap = pyo.Constraint(expr=m.J_rho >= j_min)
+        add_key_floor(m, 3, 7)
+        m.obj = pyo.Objective(expr=21 * m.J_rho + m.period)
+        out = run_solver(make_solver("highs", time_limit=10, mip_gap=0, threads=1, verbose=False), "highs", m,
+                         verbose=False, time_limit=10)
+        assert out.status == "optimal"
+        return round(pyo.value(m.J_rho)), round(pyo.value(m.period))
+
+    assert best(jmax=10) == (3, 7)  # at the floor's J, P reaches the floor's P
+    assert best(jmax=10, j_min=4) == (4, 1)  # above it, every period is allowed
+    assert best(jmax=3) == (3, 7)  # a model whose clock ends at the floor's J: P ≥ the floor's P
+
+
+def test_relaxation_hands_the_lazy_engine_its_key_floor_and_station_answers() -> None:
+    """gridmap_far 10 s1 (sequence): the bigram optimum (16, 30) is not sequence-opaque; the lazy engine's first
+    level (J ≤ 16, P ≤ 26) lies below that key and is refuted at once, and its (E, P) questions go to the
+    station oracle, not to the product's decoy MILP."""
+    inst = family("gridmap_far", 10, 1).with_options(observation="sequence")
+    r = mo.solve(inst, time_limit=20)
+    assert r.plan is not None and mo.certify(inst, r.plan).ok
+    assert (r.plan.J_rho, r.plan.period) >= (16, 30)
+    levels = r.stats["levels"]
+    assert levels[0]["max_gap"] == 16 and levels[0]["outcome"] == "infeasible"
+    assert r.stats["oracle"]["station_answers"] >= 1

@@ -420,6 +420,23 @@ def add_period_nogood(m: pyo.ConcreteModel, run: str, z: dict[tuple[str, str], i
     m.cuts.add(sum(terms) >= 1)
 
 
+def add_key_floor(m: pyo.ConcreteModel, j: int, p: int) -> None:
+    """``(J_rho, P) ≥ (j, p)`` lexicographically: ``J_rho ≥ j``, and ``P ≥ p`` unless ``J_rho ≥ j + 1``.
+
+    A global lower bound on the key of every opaque plan (the sequence model's relaxations:
+    docs/formulation.md step 0 (f)); it removes no opaque plan, only proposals below it."""
+    m.key_floor_above = pyo.Var(within=pyo.Binary, doc="J_rho lies above the key floor's J")
+    jmax = m.J_rho.ub
+    m.key_floor_J = pyo.Constraint(expr=m.J_rho >= j, doc="key floor: J_rho ≥ the relaxations' optimum J")
+    if jmax is None or j + 1 <= jmax:
+        m.key_floor_above_J = pyo.Constraint(expr=m.J_rho >= (j + 1) * m.key_floor_above,
+                                             doc="key floor: 'above' means J_rho ≥ J + 1")
+    else:
+        m.key_floor_above.fix(0)
+    m.key_floor_P = pyo.Constraint(expr=m.period >= p * (1 - m.key_floor_above),
+                                   doc="key floor: at the relaxations' J, P ≥ their optimum P")
+
+
 def gap_above_terms(m: pyo.ConcreteModel, j: int) -> list[Any]:
     """``[above]`` with ``above ⇒ J_rho ≥ j + 1``: a cut with this term only binds plans with ``J_rho ≤ j``."""
     above = m.cut_vars.add()

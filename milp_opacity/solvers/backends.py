@@ -211,7 +211,15 @@ def _call_backend(opt: Any, name: str, model: pyo.ConcreteModel, verbose: bool, 
     if name == "highs":
         # the legacy appsi interface resets config.time_limit from its own `timelimit` argument
         opt.config.log_level = _log_level(verbose)
-        return opt.solve(model, tee=False, load_solutions=False, timelimit=left)
+        if left is None or getattr(opt, "_model", None) is model:
+            return opt.solve(model, tee=False, load_solutions=False, timelimit=left)
+        # a new model: transfer it first, so that HiGHS's own limit is what is left *after* the transfer
+        # (appsi reads the limit before it builds the HiGHS model, which takes seconds on large masters)
+        t0 = time.perf_counter()
+        opt.set_instance(model)
+        left = max(0.01, left - (time.perf_counter() - t0))
+        with _no_update_scan(opt):  # nothing changed since the transfer: skip appsi's model scan
+            return opt.solve(model, tee=False, load_solutions=False, timelimit=left)
     kw: dict[str, Any] = {}
     if left is not None:
         key = {"cbc": "seconds", "glpk": "tmlim", "scip": "limits/time", "gurobi": "TimeLimit",
@@ -221,6 +229,25 @@ def _call_backend(opt: Any, name: str, model: pyo.ConcreteModel, verbose: bool, 
         kw["timelimit"] = seconds  # Pyomo also kills the process shortly after (subprocess.TimeoutExpired)
     with _solver_output_to_log(name, verbose) as tee:
         return opt.solve(model, tee=tee, load_solutions=False, **kw)
+
+
+_UPDATE_CHECKS = ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",
+                  "check_for_new_or_removed_params", "check_for_new_objective", "update_constraints", "update_vars",
+                  "update_params", "update_named_expressions", "update_objective")
+
+
+@contextlib.contextmanager
+def _no_update_scan(opt: Any) -> Iterator[None]:
+    """appsi's change scan switched off for one solve (right after ``set_instance``), then restored."""
+    uc = opt.update_config
+    saved = {k: uc[k] for k in _UPDATE_CHECKS if k in uc}
+    try:
+        for k in saved:
+            uc[k] = False
+        yield
+    finally:
+        for k, v in saved.items():
+            uc[k] = v
 
 
 def _outcome(res: Any, opt: Any, name: str, model: pyo.ConcreteModel, left: float | None,

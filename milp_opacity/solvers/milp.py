@@ -38,6 +38,7 @@ from milp_opacity.formulation.export import check_model_path, model_size
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
+    add_key_floor,
     add_multiplicity_layers,
     add_observation_period_nogood,
     add_period_nogood,
@@ -57,6 +58,7 @@ from milp_opacity.solvers.milp_sequence import _SequenceOracle
 from milp_opacity.solvers.milp_state import _edge_keys, _OracleAnswer, _State
 from milp_opacity.solvers.options import TIME_LIMIT, VERBOSE, OptionSpec, declare_options
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.station_oracle import DecoyOracle
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -129,6 +131,8 @@ def solve_milp(
     floor: float | None = None
     relaxation: dict[str, Any] = {}
     own_decoy: Plan | None = None
+    station_oracle: DecoyOracle | None = None
+    key_floor: tuple[int, int] | None = None
     if formulation == "stations" and instance.observation != "set":
         formulation = "lazy"  # the station engine encodes the set observation model: a relaxation of this one
         if set_relaxation:
@@ -140,6 +144,7 @@ def solve_milp(
                 got.result.wall_time = time.perf_counter() - t_start
                 return got.result
             floor, relaxation, own_decoy = got.floor, got.stats, got.own_decoy
+            station_oracle, key_floor = got.decoy_oracle, got.key_floor
     if formulation == "stations":
         from milp_opacity.solvers.stations import solve_stations
 
@@ -176,6 +181,7 @@ def solve_milp(
                   min(pmax, max_gap) if max_gap is not None else pmax, opt, solver, verbose, t_start, time_limit,
                   max_iterations, decode_budget, formulation, decoy_clocks, split_multiplicity, rho_layers,
                   write_model, _State())
+    eng.station_oracle, eng.key_floor = station_oracle, key_floor
     result.stats["product"] = prod.sizes()
     result.stats["xi_graph"] = {"nodes": xi_graph.num_nodes, "edges": xi_graph.num_edges}
     if formulation != "monolithic":
@@ -245,6 +251,10 @@ def _attach_oracle(eng: _Engine) -> None:
     ts_prod = build_product(instance, "true")
 
     def set_oracle(observed: frozenset[str], period: int, top: int) -> _OracleAnswer:
+        ans = _station_answer(eng.station_oracle, observed, period, top)
+        if ans is not None:
+            st.station_answers += 1
+            return ans
         return _decoy_oracle(instance, prod, ts_prod, eng.xi_graph, eng.bounds_kw, observed, period, top, eng.opt,
                              eng.solver, st, eng.verbose, eng.t_start, eng.time_limit, eng.max_iterations,
                              eng.decode_budget)
@@ -255,6 +265,40 @@ def _attach_oracle(eng: _Engine) -> None:
         eng.oracle = eng.sequence
     else:
         eng.oracle = lambda prop: set_oracle(prop.observed, prop.period, prop.top)
+
+
+TRANSFER_FACTOR = 4.0
+"""Seconds to build a master *and* transfer it to the solver, per second its Pyomo build took, as projected
+before the next one is built (measured on ``gridmap_far`` 20: 2.5 s to build 218,000 rows, 11 s to transfer)."""
+SAMPLE_EDGES = 5_000
+"""Only models with at least this many graph edges calibrate the projection (small ones are all overhead)."""
+
+
+def _projected_build(st: _State, edges: int) -> float:
+    """Seconds a model with ``edges`` graph edges would take to build and transfer, from the largest one built
+    (0 before any model large enough to calibrate, and for models no larger than it: those are never refused)."""
+    done, secs = st.build_sample
+    if done == 0 or edges <= done:
+        return 0.0
+    return TRANSFER_FACTOR * secs * edges / done
+
+
+def _station_answer(oracle: DecoyOracle | None, observed: frozenset[str], period: int,
+                    top: int) -> _OracleAnswer | None:
+    """The set relaxation's station oracle on ``(E, P)`` (sequence model), or None where it cannot decide.
+
+    Its question is the set oracle's (is there a decoy showing ``E`` with period ``P``?) in the same
+    semantics, answered exactly on the station graph (docs/formulation.md step 0 (f)), usually in
+    milliseconds where the product's decoy MILP can take the whole time limit."""
+    if oracle is None or not observed <= set(oracle.names):
+        return None
+    ans = oracle.ask(sum(1 << oracle.names.index(a) for a in observed), period, top)
+    if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:
+        return _OracleAnswer("found", ans.decoy, ans.gamma)
+    if ans.outcome == "none":
+        infinite = ans.upto is None and ans.how == "upper set"  # no decoy at any period ≥ P
+        return _OracleAnswer("none", upto=top if infinite else min(top, ans.upto or period))
+    return None
 
 
 def _time_left(eng: _Engine) -> float:
@@ -367,6 +411,13 @@ def _level_model(eng: _Engine, plevel: int,
         graphs["xi_pi"] = lifted_loop_graph(ts_prod, plevel)
         for gam in instance.decoys:  # type: ignore[union-attr]
             graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, plevel, ap=gam)
+    edges = sum(g.num_edges for g in graphs.values())
+    projected = _projected_build(st, edges)
+    if eng.time_limit is not None and projected > _time_left(eng):
+        # building and handing this model to the solver cannot end within the limit (neither step can be
+        # interrupted): stop here rather than overrun it
+        raise TimeLimitReached(f"milp model build (max_period={plevel}, max_gap={jmax}: {edges} graph edges, "
+                               f"about {projected:.0f} s to build and transfer)")
     bounds = ModelBounds(max_period=plevel, max_gap=jmax or plevel, **eng.bounds_kw)
     model, mmap = build_model(instance, prod, graphs, bounds)
     if eng.rho_layers and "rho" in graphs:
@@ -387,7 +438,11 @@ def _level_model(eng: _Engine, plevel: int,
     for observed, lo, hi in st.ep_cuts:
         if lo <= plevel:
             add_observation_period_nogood(model, observed, lo, min(hi, plevel))
+    if eng.key_floor is not None and "rho" in graphs:
+        add_key_floor(model, *eng.key_floor)
     st.build_time += time.perf_counter() - tb
+    if edges >= max(st.build_sample[0], SAMPLE_EDGES):
+        st.build_sample = (edges, time.perf_counter() - tb)
     st.model_stats = model_size(model) | {
         "rho_lifted_nodes": graphs["rho"].num_nodes if "rho" in graphs else 0,
         "rho_lifted_edges": graphs["rho"].num_edges if "rho" in graphs else 0,

@@ -15,6 +15,7 @@ from milp_opacity.ts.instance import Instance
 
 if TYPE_CHECKING:
     from milp_opacity.solvers.milp_sequence import _SequenceOracle
+    from milp_opacity.solvers.station_oracle import DecoyOracle
 
 
 @dataclass
@@ -44,6 +45,8 @@ class _Engine:
     st: _State
     oracle: Callable[[_Proposal], _OracleAnswer] | None = None
     sequence: _SequenceOracle | None = None  # the sequence model's oracle (its statistics go to the result)
+    station_oracle: DecoyOracle | None = None  # the set relaxation's station decoy oracle (sequence model)
+    key_floor: tuple[int, int] | None = None  # (J, P): every opaque plan's key is ≥ it (the relaxations' optimum)
 
 
 @dataclass

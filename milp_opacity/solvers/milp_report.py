@@ -93,7 +93,8 @@ def _report_stats(eng: _Engine, result: Result) -> None:
         "bounds_used": {"max_period": eng.pmax, **eng.bounds_base},
         "formulation": eng.formulation,
         "oracle": {"calls": st.oracle_calls, "time": st.oracle_time, "no_decoy_cuts": len(st.ep_cuts),
-                   "decoys_found": sum(v is not None for v in st.decoys.values())},
+                   "decoys_found": sum(v is not None for v in st.decoys.values()),
+                   "station_answers": st.station_answers},
     })
     if eng.sequence is not None:
         result.stats["sequence"] = dict(eng.sequence.stats, observer=eng.sequence.observer.sizes())

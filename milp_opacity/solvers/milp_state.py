@@ -29,6 +29,7 @@ class _State:
     decode_steps: int = 0
     mip_nodes: int = 0
     build_time: float = 0.0
+    build_sample: tuple[int, float] = (0, 0.0)  # (graph edges, build seconds) of the largest model built
     solve_time: float = 0.0
     model_stats: dict[str, Any] = field(default_factory=dict)
     levels: list[dict[str, Any]] = field(default_factory=list)
@@ -38,6 +39,7 @@ class _State:
     ep_cuts: list[tuple[frozenset[str] | None, int, int]] = field(default_factory=list)
     decoys: dict[tuple[frozenset[str], int], tuple[Lasso, str] | None] = field(default_factory=dict)
     oracle_calls: int = 0
+    station_answers: int = 0  # (E, P) questions the set relaxation's station oracle answered (sequence model)
     other_cuts: int = 0  # cuts not kept in ``cuts``: the oracle's own, (E, P) and rho-for-(E, P) cuts
     oracle_time: float = 0.0
     # TS period vectors with no valid ordering, (run, P, z): a property of z alone, so every later

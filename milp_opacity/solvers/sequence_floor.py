@@ -45,6 +45,7 @@ from milp_opacity.solvers.milp_oracle import _decoy_exact, _decoy_quick
 from milp_opacity.solvers.milp_state import _State
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.station_oracle import DecoyOracle
 from milp_opacity.synthesizer.word import plan_word_product
 from milp_opacity.ts.instance import Instance
 
@@ -75,6 +76,8 @@ class SetRelaxation:
     floor: float | None = None  # a global lower bound on J_rho
     stats: dict[str, Any] = field(default_factory=dict)
     own_decoy: Plan | None = None  # the best run found that is its own decoy (rho = xi): sequence-opaque as it is
+    key_floor: tuple[int, int] | None = None  # a global lower bound on (J_rho, P) of every sequence-opaque plan
+    decoy_oracle: DecoyOracle | None = None  # the plain stage's station decoy oracle: exact set-model (E, P) answers
 
 
 def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None, threads: int | None,
@@ -148,6 +151,9 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         _keep_own_decoys(instance, out, collect, back)
         return False
     stats["engine_time"] = round(time.perf_counter() - te, 3)
+    if lift is None and isinstance(collect.get("oracle"), DecoyOracle):
+        out.decoy_oracle = collect["oracle"]
+        out.decoy_oracle.exact = None  # its exact model's deadline was this stage's; the lazy engine has its own
     stats.update(set_status=r.status.value, set_J_rho=r.objective, set_period=r.plan.period if r.plan else None)
     _keep_own_decoys(instance, out, collect, back)
     if r.status is Status.INFEASIBLE:  # global: no decoy at all, whatever the intruder sees
@@ -160,6 +166,9 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         return True
     if r.status is Status.OPTIMAL and r.plan is not None:
         out.floor = max(out.floor or 0, r.plan.J_rho)
+        if not r.bounds:  # a global optimum: no opaque plan of the relaxation, hence of this model, has a smaller key
+            key = (int(r.plan.J_rho), int(r.plan.period))
+            out.key_floor = key if out.key_floor is None else max(out.key_floor, key)
         assert r.plan.xi is not None and r.plan.gamma is not None
         found = build_plan(instance, back(r.plan.rho), back(r.plan.xi), r.plan.gamma)
         best = out.own_decoy

@@ -165,7 +165,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
 
     ``collect`` (a dict) receives ``own_decoys``: the decoys offered as plans by themselves (ρ = ξ), filled
     as they are found, so a caller keeps them even when the solve stops (the sequence model reuses them:
-    a run that is its own decoy shows its own word).
+    a run that is its own decoy shows its own word); and ``oracle``, the station decoy oracle (the sequence
+    model asks it the ``set`` question "a decoy with this ``(E, P)``?" before its word question).
 
     ``prefix_hidden``: observable propositions the intruder counts only where a run shows them infinitely
     often (on its loop), for the letter-history relaxation of the sequence model
@@ -219,6 +220,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
                global_only=global_only, prefix_milp=prefix_milp)
     if collect is not None:
         collect["own_decoys"] = run.own_decoys
+        collect["oracle"] = oracle  # its cached answers are exact set-model facts a caller may reuse
     result.stats["stations"] = sg.sizes() | {"segments": len(segs.segments), "decoy_loop_ends": len(decoys.ends),
                                              "first_horizon": horizon}
     log.info("stations: %s", result.stats["stations"])
