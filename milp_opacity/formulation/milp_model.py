@@ -137,8 +137,13 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
                                  doc="times one period z of the TS loop uses each TS edge")
         b.period_weight_is_P = pyo.Constraint(expr=sum(ts_w[te] * b.period_count[te] for te in ts_edges) == m.period)
         ts_nodes = sorted({q for te in ts_edges for q in te})
+        ts_in: dict[str, list[tuple[str, str]]] = {q: [] for q in ts_nodes}
+        ts_out: dict[str, list[tuple[str, str]]] = {q: [] for q in ts_nodes}
+        for te in ts_edges:  # indexed once: scanning every edge per node is quadratic on maps
+            ts_out[te[0]].append(te)
+            ts_in[te[1]].append(te)
         b.period_conservation = pyo.Constraint(ts_nodes, rule=lambda b, q: sum(
-            b.period_count[te] for te in ts_edges if te[1] == q) == sum(b.period_count[te] for te in ts_edges if te[0] == q))
+            b.period_count[te] for te in ts_in[q]) == sum(b.period_count[te] for te in ts_out[q]))
         big = {te: mult * pmax // ts_w[te] for te in ts_edges}
         pairs = [(k, te) for k in M for te in ts_edges]
         b.projection_le = pyo.Constraint(pairs, rule=lambda b, k, *te: sum(b.loop_count[e] for e in over[te])
@@ -152,8 +157,11 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         b.prefix_choice = pyo.Var(R, within=pyo.Binary,
                                   doc="the prefix: cheapest walk from q0 entering the loop at v, showing exactly S")
         b.one_prefix = pyo.Constraint(expr=sum(b.prefix_choice[r] for r in R) == 1)
+        rows_at: dict[Any, list[int]] = {v: [] for v in loop_products}
+        for r in R:
+            rows_at.setdefault(rows[r][0], []).append(r)
         b.entry_on_loop = pyo.Constraint(loop_products, rule=lambda b, v: sum(
-            b.prefix_choice[r] for r in R if rows[r][0] == v) <= b.product_on_loop[v])
+            b.prefix_choice[r] for r in rows_at[v]) <= b.product_on_loop[v])
         b.prefix_cost = pyo.Expression(expr=sum(table.cost[rows[r]] * b.prefix_choice[r] for r in R))
         # --- observation coupling E(rho) = E(xi) = observed ---------------------
         b.observed_by_prefix = pyo.Constraint(obs_aps, rule=lambda b, a: m.observed[a] >= sum(

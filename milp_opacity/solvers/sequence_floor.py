@@ -64,6 +64,10 @@ the plain engine is bounded, the lift, with the same structure and more states, 
 as soon as a level below their incumbent has infinitely many open candidate periods (``global_only``): only
 global answers are used, and such a level is never done.  Measured: ``grid_seq`` 6 is settled in 1.7 s, the
 case study's lift stops after 0.8 s."""
+BUILD_EDGES_PER_SECOND = 5_000
+"""Word-product edges the decoy MILP's Pyomo build handles per second (measured: 19,600 edges in 4–6 s on
+``gridmap_close`` 50); a model projected to outlast the relaxation's cap is not built (it took 17 s there on a
+3 s cap, before its quadratic row construction was fixed)."""
 LIFT_MAX_STATES = 100_000
 """The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
 
@@ -247,8 +251,8 @@ def _word_decoy(inst: Instance, plan: Plan, solver: str, threads: int | None, ca
         if got is not None:
             return got
     left = max(0.0, cap - (time.perf_counter() - t0))
-    if left <= 0:
-        return None
+    if left <= 0 or graph.num_edges > BUILD_EDGES_PER_SECOND * left:
+        return None  # the decoy MILP's build cannot be interrupted: one that would overrun the cap is not started
     opt = make_solver(solver, time_limit=left, mip_gap=0.0, threads=threads, verbose=False)
     bb = {"max_multiplicity": max(1, xw.automaton.num_states), "connectivity": "mixed"}
     sub = _State()
