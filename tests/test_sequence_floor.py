@@ -164,3 +164,28 @@ def test_relaxation_hands_the_lazy_engine_its_key_floor_and_station_answers() ->
     levels = r.stats["levels"]
     assert levels[0]["max_gap"] == 16 and levels[0]["outcome"] == "infeasible"
     assert r.stats["oracle"]["station_answers"] >= 1
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_station_floor_cuts_refute_only_periods_without_a_decoy(seed: int) -> None:
+    """Every (E, P-interval) cut read off the station decoy sets holds for the product's exact decoy model."""
+    import time
+
+    from milp_opacity.solvers.milp_cuts import _station_floor_cuts
+    from milp_opacity.solvers.milp_state import _State
+    from milp_opacity.solvers.station_oracle import ExactFallback
+    from milp_opacity.solvers.stations import solve_stations
+
+    inst = random_instance(4100 + seed, n_states=4 + seed % 3, observation="set", n_aps=4, p_unlabelled=0.1,
+                           extra_edges=3)
+    got: dict = {}
+    solve_stations(inst, time_limit=10, collect=got)
+    if "oracle" not in got:
+        pytest.skip("no station oracle: the instance ends before the decoy sets are built")
+    st = _State()
+    _station_floor_cuts(inst, got["oracle"], 0, 10, st)
+    exact = ExactFallback(inst, "highs", None, time.perf_counter())
+    for observed, lo, hi in st.ep_cuts:
+        assert observed is not None
+        for p in range(lo, hi + 1):
+            assert exact.ask(observed, p, p).outcome == "none", (sorted(observed), p)

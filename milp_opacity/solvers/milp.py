@@ -49,7 +49,7 @@ from milp_opacity.formulation.milp_model import (
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.backends import BACKENDS, make_solver, unknown_backend
-from milp_opacity.solvers.milp_cuts import _apply_cut, _floor_cuts
+from milp_opacity.solvers.milp_cuts import _apply_cut, _floor_cuts, _station_floor_cuts
 from milp_opacity.solvers.milp_engine import _Engine, _Search
 from milp_opacity.solvers.milp_loop import _cut_loop
 from milp_opacity.solvers.milp_oracle import _decoy_oracle
@@ -220,7 +220,9 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
         progress.report("milp", best=srch.incumbent.J_rho if srch.incumbent else None, bound=j_star, level=plevel,
                         cuts=sum(len(c) for c in eng.st.cuts) + eng.st.other_cuts)
         try:
-            if formulation != "monolithic":
+            if eng.station_oracle is not None:  # the relaxation's station decoy sets: exact, and far cheaper
+                added = _station_floor_cuts(instance, eng.station_oracle, floors_done, plevel, eng.st)
+            elif formulation != "monolithic":
                 added = _floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done, plevel,
                                     eng.st)
                 result.stats["floor_cuts"] = result.stats.get("floor_cuts", 0) + added

@@ -22,6 +22,7 @@ from milp_opacity.formulation.milp_model import add_nogood
 from milp_opacity.product.product import Product
 from milp_opacity.solvers.decoy_search import BitsetTooLarge, admissible_decoy_periods, inadmissible_intervals
 from milp_opacity.solvers.milp_state import _Cut, _State
+from milp_opacity.solvers.station_oracle import DecoyOracle
 from milp_opacity.synthesizer.word import conjugacy_class, loop_future
 from milp_opacity.ts.instance import Instance
 
@@ -148,4 +149,29 @@ def _floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, d
                   f"path floors up to P = {pmax}: {len(st.ep_cuts) - before} (E, P-interval) cuts for "
                   f"{2 ** len(obs)} observation sets ({time.perf_counter() - t0:.2f} s)")
     log.info("path floors up to P = %d: %d cuts (%.2f s)", pmax, len(st.ep_cuts) - before, time.perf_counter() - t0)
+    return len(st.ep_cuts) - before
+
+
+def _station_floor_cuts(inst: Instance, oracle: DecoyOracle, done: int, pmax: int, st: _State) -> int:
+    """:func:`_floor_cuts` from the set relaxation's station decoy sets (sequence model), for every ``E`` at once.
+
+    ``oracle.upper_set(E)`` holds every period a decoy showing ``E`` can have, for every period
+    (docs/stations.md): its gaps in ``[done + 1, pmax]`` are exact ``(E, P-interval)`` cuts, read off the
+    station graph instead of the product's weight bitsets (which took 20 of 30 s on ``gridmap_far`` 20).
+    """
+    obs = sorted(inst.observable)  # type: ignore[arg-type]
+    if 2 ** len(obs) > MAX_FLOOR_OBSERVATIONS or not set(obs) <= set(oracle.names):
+        return 0
+    t0 = time.perf_counter()
+    before = len(st.ep_cuts)
+    for r in range(len(obs) + 1):
+        for e in itertools.combinations(obs, r):
+            bits = sum(1 << oracle.names.index(a) for a in e)
+            gaps = [iv for iv in oracle.upper_set(bits).gaps(1, pmax) if iv[1] > done]
+            for lo, hi in sorted(sorted(gaps, key=lambda iv: iv[0] - iv[1])[:MAX_FLOOR_INTERVALS]):
+                st.ep_cuts.append((frozenset(e), lo, hi))
+    st.oracle_time += time.perf_counter() - t0
+    st.log.append(f"station floors up to P = {pmax}: {len(st.ep_cuts) - before} (E, P-interval) cuts for "
+                  f"{2 ** len(obs)} observation sets ({time.perf_counter() - t0:.2f} s)")
+    log.info("station floors up to P = %d: %d cuts (%.2f s)", pmax, len(st.ep_cuts) - before, time.perf_counter() - t0)
     return len(st.ep_cuts) - before
