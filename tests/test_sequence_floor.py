@@ -153,17 +153,26 @@ def test_key_floor_excludes_exactly_the_keys_below_it() -> None:
     assert best(jmax=3) == (3, 7)  # a model whose clock ends at the floor's J: P ≥ the floor's P
 
 
-def test_relaxation_hands_the_lazy_engine_its_key_floor_and_station_answers() -> None:
+def test_relaxation_hands_the_lazy_engine_its_key_floor(monkeypatch: pytest.MonkeyPatch) -> None:
     """gridmap_far 10 s1 (sequence): the bigram optimum (16, 30) is not sequence-opaque; the lazy engine's first
-    level (J ≤ 16, P ≤ 26) lies below that key and is refuted at once, and its (E, P) questions go to the
-    station oracle, not to the product's decoy MILP."""
+    level (J ≤ 16, P ≤ 26) lies below that key and is refuted at once (it spent a 30 s limit there before)."""
+    from milp_opacity.solvers import sequence_floor
+
+    monkeypatch.setattr(sequence_floor, "SHARE", 1.0)  # the lift's budget, not the machine's speed, decides
+    monkeypatch.setattr(sequence_floor, "LIFT_CAP", 40.0)
     inst = family("gridmap_far", 10, 1).with_options(observation="sequence")
-    r = mo.solve(inst, time_limit=20)
+    r = mo.solve(inst, time_limit=60, max_iterations=1)  # one master solve per level after that
     assert r.plan is not None and mo.certify(inst, r.plan).ok
-    assert (r.plan.J_rho, r.plan.period) >= (16, 30)
-    levels = r.stats["levels"]
-    assert levels[0]["max_gap"] == 16 and levels[0]["outcome"] == "infeasible"
+    assert "global lower bound J_rho ≥ 16" in r.stats["set_relaxation"]["bigrams"]["outcome"]
+    assert r.stats["levels"][0] == {"max_period": 26, "max_gap": 16, "outcome": "infeasible"}
+
+
+def test_the_station_oracle_answers_the_set_question_of_the_lazy_engine() -> None:
+    """Seed 3007 of the agreement test above: most of its (E, P) questions are answered on the station graph."""
+    inst = random_instance(3007, n_states=5, observation="sequence", n_aps=4, p_unlabelled=0.1, extra_edges=3)
+    r = mo.solve(inst, max_period=24, price_of_opacity=False)
     assert r.stats["oracle"]["station_answers"] >= 1
+    assert r.stats["oracle"]["station_answers"] > r.stats["oracle"]["calls"]
 
 
 @pytest.mark.parametrize("seed", range(8))
