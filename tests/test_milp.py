@@ -216,18 +216,21 @@ def test_golden_instances_give_their_expected_optimum(path: Path) -> None:
 
 def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo.Instance,
                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    """Building and transferring a master cannot be interrupted: a model projected (from the largest one built) to
-    take longer than the time left is not started; the solve stops by its time limit, claiming nothing more."""
-    from milp_opacity.solvers.milp_state import _State
+    """Building and transferring a model cannot be interrupted: one projected (from the largest one built) to take
+    longer than the time left is not started; the solve stops by its time limit, claiming nothing more."""
+    from milp_opacity.formulation import build_budget as bb
 
-    st = _State()
-    assert milp_mod._projected_build(st, 10**6) == 0.0  # nothing calibrated yet: never refused
-    st.build_sample = (10_000, 0.5)
-    assert milp_mod._projected_build(st, 10_000) == 0.0  # no larger than a model built: never refused
-    assert milp_mod._projected_build(st, 40_000) == pytest.approx(milp_mod.TRANSFER_FACTOR * 2.0)
-    monkeypatch.setattr(milp_mod, "SAMPLE_EDGES", 1)
-    monkeypatch.setattr(milp_mod, "TRANSFER_FACTOR", 1e9)
+    rate = bb.BuildRate()
+    assert rate.projected(10**6) == 0.0  # nothing calibrated yet: never refused
+    rate.record(100, 1.0)
+    assert rate.edges == 0  # too small to calibrate
+    rate.record(10_000, 0.5)
+    assert rate.projected(10_000) == 0.0  # no larger than a model built: never refused
+    assert rate.projected(40_000) == pytest.approx(bb.TRANSFER_FACTOR * 2.0)
+    monkeypatch.setattr(bb, "RATE", bb.BuildRate())
+    monkeypatch.setattr(bb, "SAMPLE_EDGES", 1)
+    monkeypatch.setattr(bb, "TRANSFER_FACTOR", 1e9)
     inst = case_study.with_options(observation="sequence")  # its lazy search needs a second, larger master
     r = mo.solve(inst, formulation="lazy", time_limit=60, price_of_opacity=False)
     assert r.termination is mo.Termination.TIME_LIMIT and r.status is mo.Status.UNKNOWN
-    assert [(lv["max_period"], lv["max_gap"]) for lv in r.stats["levels"]] == [(8, 4)]  # the first one only
+    assert r.stats["stopped_in"].startswith("model build")  # refused, not stopped by the clock

@@ -18,12 +18,14 @@ formulation; ``ModelMap`` is what turns a solution back into runs.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import networkx as nx
 import pyomo.environ as pyo
 
+from milp_opacity.formulation import build_budget
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.formulation.prefix_table import PrefixTable, prefix_table
 from milp_opacity.product.product import Product
@@ -63,6 +65,9 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
                 prefixes: PrefixTable | None = None) -> tuple[pyo.ConcreteModel, ModelMap]:
     """The model over ``graphs`` (keys ``rho``/``xi`` and the decoy's clock copies); ``prefixes``
     defaults to :func:`prefix_table` of ``prod`` (cached on the product)."""
+    edges = sum(g.num_edges for g in graphs.values())
+    build_budget.check_affordable(edges, f"model build ({', '.join(graphs)}, max_period={bounds.max_period})")
+    t_build = time.perf_counter()
     m = pyo.ConcreteModel(name=f"opacity_{inst.name}")
     pmax, mult = bounds.max_period, bounds.max_multiplicity
     obs_aps = sorted(inst.observable)  # type: ignore[arg-type]
@@ -198,6 +203,7 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
     m.cuts = pyo.ConstraintList(doc="safe no-good cuts on loop supports no circuit can realise")
     m.cut_vars = pyo.VarList(within=pyo.Binary)
     mm = ModelMap(inst, prod, graphs, bounds, (k_j, k_p), table)
+    build_budget.RATE.record(edges, time.perf_counter() - t_build)
     return m, mm
 
 

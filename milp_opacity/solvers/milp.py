@@ -231,6 +231,8 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
         except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent: report what is proven
             srch.stop = True
             srch.termination = Termination.TIME_LIMIT if isinstance(stop, TimeLimitReached) else Termination.INTERRUPTED
+            if isinstance(stop, TimeLimitReached):
+                result.stats["stopped_in"] = stop.phase  # e.g. a model build that would not end in time
             break
         if not srch.stop:
             srch.proven_level = plevel  # every plan with P <= plevel has been accounted for
@@ -267,22 +269,6 @@ def _attach_oracle(eng: _Engine) -> None:
         eng.oracle = eng.sequence
     else:
         eng.oracle = lambda prop: set_oracle(prop.observed, prop.period, prop.top)
-
-
-TRANSFER_FACTOR = 4.0
-"""Seconds to build a master *and* transfer it to the solver, per second its Pyomo build took, as projected
-before the next one is built (measured on ``gridmap_far`` 20: 2.5 s to build 218,000 rows, 11 s to transfer)."""
-SAMPLE_EDGES = 5_000
-"""Only models with at least this many graph edges calibrate the projection (small ones are all overhead)."""
-
-
-def _projected_build(st: _State, edges: int) -> float:
-    """Seconds a model with ``edges`` graph edges would take to build and transfer, from the largest one built
-    (0 before any model large enough to calibrate, and for models no larger than it: those are never refused)."""
-    done, secs = st.build_sample
-    if done == 0 or edges <= done:
-        return 0.0
-    return TRANSFER_FACTOR * secs * edges / done
 
 
 def _station_answer(oracle: DecoyOracle | None, observed: frozenset[str], period: int,
@@ -413,13 +399,6 @@ def _level_model(eng: _Engine, plevel: int,
         graphs["xi_pi"] = lifted_loop_graph(ts_prod, plevel)
         for gam in instance.decoys:  # type: ignore[union-attr]
             graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, plevel, ap=gam)
-    edges = sum(g.num_edges for g in graphs.values())
-    projected = _projected_build(st, edges)
-    if eng.time_limit is not None and projected > _time_left(eng):
-        # building and handing this model to the solver cannot end within the limit (neither step can be
-        # interrupted): stop here rather than overrun it
-        raise TimeLimitReached(f"milp model build (max_period={plevel}, max_gap={jmax}: {edges} graph edges, "
-                               f"about {projected:.0f} s to build and transfer)")
     bounds = ModelBounds(max_period=plevel, max_gap=jmax or plevel, **eng.bounds_kw)
     model, mmap = build_model(instance, prod, graphs, bounds)
     if eng.rho_layers and "rho" in graphs:
@@ -443,8 +422,6 @@ def _level_model(eng: _Engine, plevel: int,
     if eng.key_floor is not None and "rho" in graphs:
         add_key_floor(model, *eng.key_floor)
     st.build_time += time.perf_counter() - tb
-    if edges >= max(st.build_sample[0], SAMPLE_EDGES):
-        st.build_sample = (edges, time.perf_counter() - tb)
     st.model_stats = model_size(model) | {
         "rho_lifted_nodes": graphs["rho"].num_nodes if "rho" in graphs else 0,
         "rho_lifted_edges": graphs["rho"].num_edges if "rho" in graphs else 0,

@@ -29,7 +29,6 @@ class _State:
     decode_steps: int = 0
     mip_nodes: int = 0
     build_time: float = 0.0
-    build_sample: tuple[int, float] = (0, 0.0)  # (graph edges, build seconds) of the largest model built
     solve_time: float = 0.0
     model_stats: dict[str, Any] = field(default_factory=dict)
     levels: list[dict[str, Any]] = field(default_factory=list)
