@@ -108,6 +108,11 @@ class _Run:
 
             self._opt = make_solver(self.solver, time_limit=self.time_limit, mip_gap=0.0, threads=self.threads or 1,
                                     verbose=self.verbose)
+            if self.solver == "highs":
+                # HiGHS's presolve substitutes the station loop model's flow rows into dense ones (roadmap_far
+                # 500: 25,630 -> 300,951 nonzeros, 7 s, without checking its time limit); without it the model
+                # solves as it is: roadmap_far 500 15.7 -> 5.3 s, gridmap_spur 50 3.2 -> 0.7 s (docs/stations.md)
+                self._opt.highs_options = {**self._opt.highs_options, "presolve": "off"}
         return self._opt
 
     def left(self) -> float | None:
