@@ -198,3 +198,21 @@ def test_station_floor_cuts_refute_only_periods_without_a_decoy(seed: int) -> No
         assert observed is not None
         for p in range(lo, hi + 1):
             assert exact.ask(observed, p, p).outcome == "none", (sorted(observed), p)
+
+
+def test_station_floor_cuts_are_counted_and_added_once_per_period_range() -> None:
+    """Each period level adds the station floors of its new periods only; the result counts them."""
+    from milp_opacity.solvers.milp_cuts import _station_floor_cuts
+    from milp_opacity.solvers.milp_state import _State
+    from milp_opacity.solvers.stations import solve_stations
+
+    inst = random_instance(3007, n_states=5, observation="sequence", n_aps=4, p_unlabelled=0.1, extra_edges=3)
+    r = mo.solve(inst, max_period=24, price_of_opacity=False)
+    assert r.stats["floor_cuts"] >= 1 and r.stats["oracle"]["no_decoy_cuts"] >= r.stats["floor_cuts"]
+    got: dict = {}
+    solve_stations(inst.with_options(observation="set"), time_limit=10, collect=got)
+    st = _State()
+    _station_floor_cuts(inst, got["oracle"], 0, 12, st)
+    first = list(st.ep_cuts)
+    _station_floor_cuts(inst, got["oracle"], 12, 24, st)
+    assert st.ep_cuts[:len(first)] == first and all(hi > 12 for _, _, hi in st.ep_cuts[len(first):])

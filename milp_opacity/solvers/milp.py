@@ -220,11 +220,12 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
         progress.report("milp", best=srch.incumbent.J_rho if srch.incumbent else None, bound=j_star, level=plevel,
                         cuts=sum(len(c) for c in eng.st.cuts) + eng.st.other_cuts)
         try:
-            if eng.station_oracle is not None:  # the relaxation's station decoy sets: exact, and far cheaper
-                added = _station_floor_cuts(instance, eng.station_oracle, floors_done, plevel, eng.st)
-            elif formulation != "monolithic":
-                added = _floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done, plevel,
-                                    eng.st)
+            if formulation != "monolithic":
+                if eng.station_oracle is not None:  # the relaxation's station decoy sets: exact, and far cheaper
+                    added = _station_floor_cuts(instance, eng.station_oracle, floors_done, plevel, eng.st)
+                else:
+                    added = _floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done,
+                                        plevel, eng.st)
                 result.stats["floor_cuts"] = result.stats.get("floor_cuts", 0) + added
                 floors_done = plevel
             _solve_level(eng, srch, plevel)
