@@ -281,7 +281,7 @@ def _station_answer(oracle: DecoyOracle | None, observed: frozenset[str], period
     milliseconds where the product's decoy MILP can take the whole time limit."""
     if oracle is None or not observed <= set(oracle.names):
         return None
-    ans = oracle.ask(sum(1 << oracle.names.index(a) for a in observed), period, top)
+    ans = oracle.ask(oracle.bits_of(observed), period, top)
     if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:
         return _OracleAnswer("found", ans.decoy, ans.gamma)
     if ans.outcome == "none":

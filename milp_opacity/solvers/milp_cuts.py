@@ -11,6 +11,7 @@ import itertools
 import logging
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import pyomo.environ as pyo
@@ -125,6 +126,29 @@ def _floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, d
     (an earlier level's) are not repeated; only the longest are kept; the oracle's own
     floor covers the rest when asked.  Returns the number of cuts added.
     """
+    def refuted(observed: frozenset[str]) -> list[tuple[int, int]]:
+        return inadmissible_intervals(_admissible(inst, prod, xi_graph, mult, observed, pmax, st), pmax)
+
+    return _add_floor_cuts(inst, st, done, pmax, refuted, "path floor")
+
+
+def _station_floor_cuts(inst: Instance, oracle: DecoyOracle, done: int, pmax: int, st: _State) -> int:
+    """:func:`_floor_cuts` from the set relaxation's station decoy sets (sequence model), for every ``E`` at once.
+
+    ``oracle.upper_set(E)`` holds every period a decoy showing ``E`` can have, for every period
+    (docs/stations.md): its gaps in ``[1, pmax]`` are exact ``(E, P-interval)`` cuts, read off the
+    station graph instead of the product's weight bitsets (which took 20 of 30 s on ``gridmap_far`` 20).
+    """
+    if not set(inst.observable) <= set(oracle.names):  # type: ignore[arg-type]
+        return 0
+    return _add_floor_cuts(inst, st, done, pmax, lambda e: oracle.upper_set(oracle.bits_of(e)).gaps(1, pmax),
+                           "station floor")
+
+
+def _add_floor_cuts(inst: Instance, st: _State, done: int, pmax: int,
+                    refuted: Callable[[frozenset[str]], list[tuple[int, int]]], what: str) -> int:
+    """For every ``E ⊆ Π_o``: the longest of ``refuted(E)``'s period intervals not inside ``[1, done]`` become
+    ``(E, P-interval)`` cuts (``st.ep_cuts``); returns how many were added."""
     obs = sorted(inst.observable)  # type: ignore[arg-type]
     if 2 ** len(obs) > MAX_FLOOR_OBSERVATIONS:
         return 0
@@ -134,44 +158,18 @@ def _floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, d
         for e in itertools.combinations(obs, r):
             observed = frozenset(e)
             try:
-                ok = _admissible(inst, prod, xi_graph, mult, observed, pmax, st)
+                fresh = [iv for iv in refuted(observed) if iv[1] > done]
             except BitsetTooLarge as exc:
-                st.log.append(f"path floors up to P = {pmax} skipped: {exc}")
+                st.log.append(f"{what}s up to P = {pmax} skipped: {exc}")
                 return len(st.ep_cuts) - before
-            fresh = [iv for iv in inadmissible_intervals(ok, pmax) if iv[1] > done]
             gaps = sorted(fresh, key=lambda iv: iv[0] - iv[1])[:MAX_FLOOR_INTERVALS]
             for lo, hi in sorted(gaps):
                 st.ep_cuts.append((observed, lo, hi))
                 st.log.append(f"  cut E = {{{', '.join(sorted(observed))}}}, {lo} ≤ P ≤ {hi}: no decoy has them "
-                              "(path floor)")
+                              f"({what})")
     st.oracle_time += time.perf_counter() - t0
     st.log.insert(len(st.log) - (len(st.ep_cuts) - before),
-                  f"path floors up to P = {pmax}: {len(st.ep_cuts) - before} (E, P-interval) cuts for "
+                  f"{what}s up to P = {pmax}: {len(st.ep_cuts) - before} (E, P-interval) cuts for "
                   f"{2 ** len(obs)} observation sets ({time.perf_counter() - t0:.2f} s)")
-    log.info("path floors up to P = %d: %d cuts (%.2f s)", pmax, len(st.ep_cuts) - before, time.perf_counter() - t0)
-    return len(st.ep_cuts) - before
-
-
-def _station_floor_cuts(inst: Instance, oracle: DecoyOracle, done: int, pmax: int, st: _State) -> int:
-    """:func:`_floor_cuts` from the set relaxation's station decoy sets (sequence model), for every ``E`` at once.
-
-    ``oracle.upper_set(E)`` holds every period a decoy showing ``E`` can have, for every period
-    (docs/stations.md): its gaps in ``[done + 1, pmax]`` are exact ``(E, P-interval)`` cuts, read off the
-    station graph instead of the product's weight bitsets (which took 20 of 30 s on ``gridmap_far`` 20).
-    """
-    obs = sorted(inst.observable)  # type: ignore[arg-type]
-    if 2 ** len(obs) > MAX_FLOOR_OBSERVATIONS or not set(obs) <= set(oracle.names):
-        return 0
-    t0 = time.perf_counter()
-    before = len(st.ep_cuts)
-    for r in range(len(obs) + 1):
-        for e in itertools.combinations(obs, r):
-            bits = sum(1 << oracle.names.index(a) for a in e)
-            gaps = [iv for iv in oracle.upper_set(bits).gaps(1, pmax) if iv[1] > done]
-            for lo, hi in sorted(sorted(gaps, key=lambda iv: iv[0] - iv[1])[:MAX_FLOOR_INTERVALS]):
-                st.ep_cuts.append((frozenset(e), lo, hi))
-    st.oracle_time += time.perf_counter() - t0
-    st.log.append(f"station floors up to P = {pmax}: {len(st.ep_cuts) - before} (E, P-interval) cuts for "
-                  f"{2 ** len(obs)} observation sets ({time.perf_counter() - t0:.2f} s)")
-    log.info("station floors up to P = %d: %d cuts (%.2f s)", pmax, len(st.ep_cuts) - before, time.perf_counter() - t0)
+    log.info("%ss up to P = %d: %d cuts (%.2f s)", what, pmax, len(st.ep_cuts) - before, time.perf_counter() - t0)
     return len(st.ep_cuts) - before

@@ -113,6 +113,10 @@ class DecoyOracle:
     def names_of(self, observed: int) -> frozenset[str]:
         return frozenset(a for i, a in enumerate(self.names) if (observed >> i) & 1)
 
+    def bits_of(self, observed: frozenset[str]) -> int:
+        """The inverse of :meth:`names_of` (every name must be one of ``names``)."""
+        return sum(1 << self.names.index(a) for a in observed)
+
     def ask(self, observed: int, period: int, top: int) -> Answer:
         key = (observed, period)
         if key not in self.cache:
