@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 import milp_opacity as mo
+from milp_opacity import limits
 from milp_opacity.certify.checker import Certificate, Failure
 from milp_opacity.solvers import milp as milp_mod
 from milp_opacity.solvers import milp_loop
@@ -227,6 +228,17 @@ def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo
     rate.record(10_000, 0.5)
     assert rate.projected(10_000) == 0.0  # no larger than a model built: never refused
     assert rate.projected(40_000) == pytest.approx(bb.TRANSFER_FACTOR * 2.0)
+    # before the first large build the measured prior projects (7 s to build the measured 213,650-edge master)
+    assert bb.PRIOR.projected(bb.SAMPLE_EDGES) == 0.0
+    assert bb.PRIOR.projected(213_650) == pytest.approx(bb.TRANSFER_FACTOR * 7.0)
+    # a model is refused when its build and transfer would not leave SOLVE_SHARE of the time left for its solve
+    monkeypatch.setattr(bb, "RATE", rate)  # 40,000 edges: 2 s build, TRANSFER_FACTOR * 2 s in all
+    cost = bb.TRANSFER_FACTOR * 2.0
+    with limits.active(limits.Deadline.after(cost / (1 - bb.SOLVE_SHARE) + 5)):
+        bb.check_affordable(40_000, "roomy")
+    with limits.active(limits.Deadline.after(cost / (1 - bb.SOLVE_SHARE) - 1)), \
+            pytest.raises(limits.TimeLimitReached, match="tight"):
+        bb.check_affordable(40_000, "tight")
     monkeypatch.setattr(bb, "RATE", bb.BuildRate())
     monkeypatch.setattr(bb, "SAMPLE_EDGES", 1)
     monkeypatch.setattr(bb, "TRANSFER_FACTOR", 1e9)

@@ -25,6 +25,7 @@ from typing import Any
 import networkx as nx
 import pyomo.environ as pyo
 
+from milp_opacity import limits
 from milp_opacity.formulation import build_budget
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.formulation.prefix_table import PrefixTable, prefix_table
@@ -80,8 +81,11 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
     m.decoy_choice = pyo.Var(list(inst.decoys), within=pyo.Binary, doc="the decoy proposition gamma")  # type: ignore[arg-type]
     m.one_decoy = pyo.Constraint(expr=sum(m.decoy_choice[g] for g in inst.decoys) == 1)  # type: ignore[union-attr]
 
+    deadline = limits.current()  # checked between families: a build that outlasts its projection stops there
+
     def add_run(run: str) -> None:
         """One run's loop, prefix and observation coupling (a function, so each rule binds its own run)."""
+        deadline.check(f"model build ({run})")
         g = graphs[run]
         b = pyo.Block()
         setattr(m, run, b)
@@ -126,6 +130,7 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         b.product_on_loop_ub = pyo.Constraint(
             loop_products, rule=lambda b, v: b.product_on_loop[v] <= sum(b.on_loop[i] for i in by_product[v]))
         # --- period: loop weight = m * P --------------------------------------
+        deadline.check(f"model build ({run})")
         b.loop_weight = pyo.Expression(expr=sum(g.edge_weight[e] * b.loop_count[e] for e in E))
         M = range(1, mult + 1)
         b.multiplicity = pyo.Var(M, within=pyo.Binary, doc="the product loop goes m times round the TS loop")
@@ -156,6 +161,7 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
         b.projection_ge = pyo.Constraint(pairs, rule=lambda b, k, *te: sum(b.loop_count[e] for e in over[te])
                                          - k * b.period_count[te] >= -big[te] * (1 - b.multiplicity[k]))
         # --- prefix: one row of the cheapest-prefix table (entry v, shown set S) ----
+        deadline.check(f"model build ({run})")
         rows = table.rows(loop_products)
         b.prefix_rows = rows  # row r of prefix_choice is rows[r] = (v, S)
         R = range(len(rows))
@@ -181,6 +187,7 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
     for run in runs:
         add_run(run)
 
+    deadline.check("model build")
     # --- rho: surveillance cost on the lifted graph -------------------------
     if "rho" in graphs:
         g = graphs["rho"]
