@@ -226,23 +226,43 @@ def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo
     rate.record(100, 1.0)
     assert rate.edges == 0  # too small to calibrate
     rate.record(10_000, 0.5)
-    assert rate.projected(10_000) == 0.0  # no larger than a model built: never refused
+    assert rate.projected(bb.SAMPLE_EDGES - 1) == 0.0  # below the sample size: overhead, never refused
+    assert rate.projected(10_000) == pytest.approx(bb.TRANSFER_FACTOR * 0.5)  # the calibrating size itself
     assert rate.projected(40_000) == pytest.approx(bb.TRANSFER_FACTOR * 2.0)
     # before the first large build the measured prior projects (7 s to build the measured 213,650-edge master)
-    assert bb.PRIOR.projected(bb.SAMPLE_EDGES) == 0.0
-    assert bb.PRIOR.projected(213_650) == pytest.approx(bb.TRANSFER_FACTOR * 7.0)
+    monkeypatch.setattr(bb, "RATES", {})
+    assert bb.rate("master").projected(bb.SAMPLE_EDGES - 1) == 0.0
+    assert bb.rate("master").projected(213_650) == pytest.approx(bb.TRANSFER_FACTOR * 7.0)
+    assert bb.rate("decoy").projected(19_600) == pytest.approx(bb.TRANSFER_FACTOR * 2.5)
+    bb.record("decoy", 10_000, 50.0)  # a slow decoy model does not change how masters are projected
+    assert bb.rate("master").projected(213_650) == pytest.approx(bb.TRANSFER_FACTOR * 7.0)
     # a model is refused when its build and transfer would not leave SOLVE_SHARE of the time left for its solve
-    monkeypatch.setattr(bb, "RATE", rate)  # 40,000 edges: 2 s build, TRANSFER_FACTOR * 2 s in all
+    monkeypatch.setattr(bb, "RATES", {"master": rate})  # 40,000 edges: 2 s build, TRANSFER_FACTOR * 2 s in all
     cost = bb.TRANSFER_FACTOR * 2.0
     with limits.active(limits.Deadline.after(cost / (1 - bb.SOLVE_SHARE) + 5)):
         bb.check_affordable(40_000, "roomy")
     with limits.active(limits.Deadline.after(cost / (1 - bb.SOLVE_SHARE) - 1)), \
             pytest.raises(limits.TimeLimitReached, match="tight"):
         bb.check_affordable(40_000, "tight")
-    monkeypatch.setattr(bb, "RATE", bb.BuildRate())
+    monkeypatch.setattr(bb, "RATES", {})
     monkeypatch.setattr(bb, "SAMPLE_EDGES", 1)
     monkeypatch.setattr(bb, "TRANSFER_FACTOR", 1e9)
     inst = case_study.with_options(observation="sequence")  # its lazy search needs a second, larger master
     r = mo.solve(inst, formulation="lazy", time_limit=60, price_of_opacity=False)
     assert r.termination is mo.Termination.TIME_LIMIT and r.status is mo.Status.UNKNOWN
-    assert r.stats["stopped_in"].startswith("model build")  # refused, not stopped by the clock
+    # refused (the lift that would feed the model, or the model itself), not stopped by the clock
+    assert r.stats["stopped_in"].startswith(("model build", "clock lift")), r.stats["stopped_in"]
+
+
+def test_a_clock_lift_stops_once_it_outgrows_any_affordable_model(case_study: mo.Instance) -> None:
+    """The lift feeding a master stops as soon as it passes twice the edges a model could afford; below that it is
+    the same graph as without the cap."""
+    from milp_opacity.formulation.lifted import lifted_loop_graph
+    from milp_opacity.product.product import build_product
+
+    prod = build_product(case_study, case_study.mission)
+    full = lifted_loop_graph(prod, 8)
+    capped = lifted_loop_graph(prod, 8, max_edges=full.num_edges)
+    assert (capped.nodes, capped.edges) == (full.nodes, full.edges)
+    with pytest.raises(limits.TimeLimitReached, match="clock lift"):
+        lifted_loop_graph(prod, 8, max_edges=1)

@@ -4,8 +4,8 @@ Neither Pyomo's model construction nor appsi's transfer to HiGHS can be interrup
 decoy model or a master takes seconds to build and several times that to transfer (``gridmap_far``
 20: 2.5 s to build a 218,000-row master, 11 s to transfer it).  A model started with too little time
 left overruns the time limit by all of that.  So every model build first projects its cost from the
-largest model built so far in this process (seconds per graph edge: the rate of one machine, stable
-between solves; before the first large build, the rate measured here, :data:`PRIOR`) and, under an active
+largest model of its kind built so far in this process (seconds per graph edge: the rate of one machine, stable
+between solves; before the first large build, the rate measured here, :data:`PRIORS`) and, under an active
 deadline (:func:`milp_opacity.limits.current`), refuses one whose build and transfer would not leave
 :data:`SOLVE_SHARE` of the time left to solve it: :class:`~milp_opacity.limits.TimeLimitReached`, which
 every engine turns into "stopped by its time limit", claiming only what it proved.  ``build_model`` also
@@ -14,6 +14,7 @@ checks the deadline between its constraint families, so a build that outlasts it
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from milp_opacity import limits
@@ -40,8 +41,8 @@ class BuildRate:
 
     def projected(self, edges: int) -> float:
         """Seconds to build and transfer a model with ``edges`` graph edges; 0 before any calibration and for models
-        no larger than the calibrating one (those are never refused)."""
-        if self.edges == 0 or edges <= self.edges:
+        below :data:`SAMPLE_EDGES` (those are never refused: their cost is overhead, not edges)."""
+        if self.edges == 0 or edges < SAMPLE_EDGES:
             return 0.0
         return TRANSFER_FACTOR * self.seconds * edges / self.edges
 
@@ -50,18 +51,50 @@ class BuildRate:
             self.edges, self.seconds = edges, seconds
 
 
-RATE = BuildRate()
-PRIOR = BuildRate(edges=SAMPLE_EDGES, seconds=SAMPLE_EDGES * 7.0 / 213_650)
-"""The rate before this process built a model of :data:`SAMPLE_EDGES` edges: measured on this project's CI-sized
-machine (2 cores), a 213,650-edge master built in 7.0 s.  A faster machine only refuses a little early."""
+RATES: dict[str, BuildRate] = {}
+"""The calibrated rate of each kind of model (:func:`model_kind`): a decoy model with its clock copies costs several
+times a master per graph edge, so one rate for both mis-projects one of them."""
+PRIORS: dict[str, BuildRate] = {
+    "master": BuildRate(edges=SAMPLE_EDGES, seconds=SAMPLE_EDGES * 7.0 / 213_650),
+    "decoy": BuildRate(edges=SAMPLE_EDGES, seconds=SAMPLE_EDGES * 2.5 / 19_600),
+}
+"""The rates before this process built a model of its kind with :data:`SAMPLE_EDGES` edges, measured on this project's
+CI-sized machine (2 cores): a 213,650-edge master built in 7.0 s, a 19,600-edge decoy model (with its clock copies)
+in 2.0–2.5 s (``gridmap_close`` 50 s0 in the sequence model).  A faster machine only refuses a little early."""
 
 
-def check_affordable(edges: int, what: str) -> None:
-    """Raise :class:`TimeLimitReached` if a model with ``edges`` graph edges cannot be built and transferred before the
-    current deadline (none active: never)."""
+def model_kind(graphs: Iterable[str]) -> str:
+    """``"master"`` for a model with rho's graph, ``"decoy"`` for a decoy-only one."""
+    return "master" if "rho" in graphs else "decoy"
+
+
+def rate(kind: str) -> BuildRate:
+    """The rate that projects a model of ``kind``: its calibration in this process, else its prior."""
+    got = RATES.get(kind)
+    return got if got is not None and got.edges else PRIORS.get(kind, PRIORS["decoy"])
+
+
+def record(kind: str, edges: int, seconds: float) -> None:
+    RATES.setdefault(kind, BuildRate()).record(edges, seconds)
+
+
+def check_affordable(edges: int, what: str, kind: str = "master") -> None:
+    """Raise :class:`TimeLimitReached` if a model of ``kind`` with ``edges`` graph edges cannot be built and transferred
+    before the current deadline with :data:`SOLVE_SHARE` of the time left to spare (none active: never)."""
     left = limits.current().left()
-    cost = (RATE if RATE.edges else PRIOR).projected(edges)
+    cost = rate(kind).projected(edges)
     if left is not None and cost > (1.0 - SOLVE_SHARE) * left:
         raise TimeLimitReached(f"{what}: {edges} graph edges, about {cost:.0f} s to build and transfer, "
                                f"{max(0.0, left):.0f} s left (a model is built only if its solve keeps "
                                f"{SOLVE_SHARE:.0%} of that)")
+
+
+def affordable_edges(kind: str = "master") -> int | None:
+    """The most graph edges a model of ``kind`` may have to pass :func:`check_affordable` now (None: no deadline),
+    so that a graph's construction can stop before it outgrows any model that would be built from it."""
+    left = limits.current().left()
+    if left is None:
+        return None
+    r = rate(kind)
+    budget = (1.0 - SOLVE_SHARE) * left / TRANSFER_FACTOR  # seconds of build
+    return max(SAMPLE_EDGES, int(budget * r.edges / r.seconds)) if r.seconds > 0 else None

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 
+from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import Product
 
 
@@ -87,8 +88,13 @@ def plain_loop_graph(prod: Product) -> LoopGraph:
     return LoopGraph(prod, [(v, 0) for v in keep], edges, ws, gaps, lifted=False, clock_bound=None)
 
 
-def lifted_loop_graph(prod: Product, clock_bound: int, ap: str | None = None) -> LoopGraph:
-    """The product lifted by the clock "time since the last ``ap``" (default π), gaps ≤ ``clock_bound``."""
+def lifted_loop_graph(prod: Product, clock_bound: int, ap: str | None = None, *,
+                      max_edges: int | None = None) -> LoopGraph:
+    """The product lifted by the clock "time since the last ``ap``" (default π), gaps ≤ ``clock_bound``.
+
+    ``max_edges``: stop (:class:`~milp_opacity.limits.TimeLimitReached`) once the lift passes twice this many edges
+    before pruning, the most a model built from it could afford (:func:`build_budget.affordable_edges`): on road
+    maps a lift of millions of edges took 20 s to reach a model that would then be refused."""
     comp_of = _loop_components(prod)
     pi = prod.instance.optimize if ap is None else ap
     is_pi = {v: pi in prod.label(v) for v in comp_of}
@@ -133,6 +139,9 @@ def lifted_loop_graph(prod: Product, clock_bound: int, ap: str | None = None) ->
                 nodes.append(key)
                 stack.append(key)
             raw_edges.append((a, index[key], w, g))
+        if max_edges is not None and len(raw_edges) > 2 * max_edges:
+            raise TimeLimitReached(f"clock lift (bound {clock_bound}): more than {2 * max_edges} edges before "
+                                   f"pruning, a model of at most {max_edges} can be built and solved in the time left")
     # keep lifted nodes on a cycle through an accepting node
     lg = nx.DiGraph()
     lg.add_nodes_from(range(len(nodes)))

@@ -18,6 +18,7 @@ formulation; ``ModelMap`` is what turns a solution back into runs.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,6 +32,8 @@ from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.formulation.prefix_table import PrefixTable, prefix_table
 from milp_opacity.product.product import Product
 from milp_opacity.ts.instance import Instance
+
+log = logging.getLogger("milp_opacity.formulation")
 
 
 @dataclass
@@ -67,7 +70,8 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
     """The model over ``graphs`` (keys ``rho``/``xi`` and the decoy's clock copies); ``prefixes``
     defaults to :func:`prefix_table` of ``prod`` (cached on the product)."""
     edges = sum(g.num_edges for g in graphs.values())
-    build_budget.check_affordable(edges, f"model build ({', '.join(graphs)}, max_period={bounds.max_period})")
+    kind = build_budget.model_kind(graphs)
+    build_budget.check_affordable(edges, f"model build ({', '.join(graphs)}, max_period={bounds.max_period})", kind)
     t_build = time.perf_counter()
     m = pyo.ConcreteModel(name=f"opacity_{inst.name}")
     pmax, mult = bounds.max_period, bounds.max_multiplicity
@@ -210,7 +214,9 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
     m.cuts = pyo.ConstraintList(doc="safe no-good cuts on loop supports no circuit can realise")
     m.cut_vars = pyo.VarList(within=pyo.Binary)
     mm = ModelMap(inst, prod, graphs, bounds, (k_j, k_p), table)
-    build_budget.RATE.record(edges, time.perf_counter() - t_build)
+    secs = time.perf_counter() - t_build
+    build_budget.record(kind, edges, secs)
+    log.debug("built a %s model: %d graph edges in %.2f s", kind, edges, secs)
     return m, mm
 
 

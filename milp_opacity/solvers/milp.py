@@ -34,6 +34,7 @@ import pyomo.environ as pyo
 
 from milp_opacity import progress
 from milp_opacity.errors import OptionError, PeriodSetTooLarge, UnsupportedError
+from milp_opacity.formulation import build_budget
 from milp_opacity.formulation.export import check_model_path, model_size
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
@@ -391,7 +392,7 @@ def _level_model(eng: _Engine, plevel: int,
     tb = time.perf_counter()
     graphs: dict[str, LoopGraph] = {"xi": eng.xi_graph} if eng.formulation != "lazy" else {}
     if jmax is not None:
-        graphs["rho"] = lifted_loop_graph(prod, jmax)
+        graphs["rho"] = lifted_loop_graph(prod, jmax, max_edges=build_budget.affordable_edges("master"))
         if graphs["rho"].num_nodes == 0:
             return None
     if eng.decoy_clocks and eng.formulation == "monolithic":
