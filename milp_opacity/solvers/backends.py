@@ -207,18 +207,24 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
     return _outcome(res, opt, name, model, left, time.perf_counter() - t0)
 
 
+PRESOLVE_NNZ_PER_SECOND = 40_000
+"""HiGHS's presolve does not check its time limit; its slowest measured rate: a 1.63-million-nonzero master
+(``roadmap_far`` 250 s0 in the sequence model) presolved in 38.6 s, 9 s past the solve's time limit."""
+
+
 def _call_backend(opt: Any, name: str, model: pyo.ConcreteModel, verbose: bool, left: float | None) -> Any:
     if name == "highs":
         # the legacy appsi interface resets config.time_limit from its own `timelimit` argument
         opt.config.log_level = _log_level(verbose)
         if left is None or getattr(opt, "_model", None) is model:
-            return opt.solve(model, tee=False, load_solutions=False, timelimit=left)
+            with _presolve_within(opt, left):
+                return opt.solve(model, tee=False, load_solutions=False, timelimit=left)
         # a new model: transfer it first, so that HiGHS's own limit is what is left *after* the transfer
         # (appsi reads the limit before it builds the HiGHS model, which takes seconds on large masters)
         t0 = time.perf_counter()
         opt.set_instance(model)
         left = max(0.01, left - (time.perf_counter() - t0))
-        with _no_update_scan(opt):  # nothing changed since the transfer: skip appsi's model scan
+        with _no_update_scan(opt), _presolve_within(opt, left):  # nothing changed since the transfer: no scan
             return opt.solve(model, tee=False, load_solutions=False, timelimit=left)
     kw: dict[str, Any] = {}
     if left is not None:
@@ -229,6 +235,29 @@ def _call_backend(opt: Any, name: str, model: pyo.ConcreteModel, verbose: bool, 
         kw["timelimit"] = seconds  # Pyomo also kills the process shortly after (subprocess.TimeoutExpired)
     with _solver_output_to_log(name, verbose) as tee:
         return opt.solve(model, tee=tee, load_solutions=False, **kw)
+
+
+@contextlib.contextmanager
+def _presolve_within(opt: Any, left: float | None) -> Iterator[None]:
+    """HiGHS's presolve switched off for one solve when, at :data:`PRESOLVE_NNZ_PER_SECOND`, it could take more than
+    half of the ``left`` seconds: it never checks the time limit, so a long one overruns it.  Only the speed changes."""
+    nnz = None
+    if left is not None:
+        try:
+            nnz = int(opt._solver_model.getNumNz())
+        except Exception:  # no HiGHS model yet (or another appsi version): leave the options alone
+            nnz = None
+    if nnz is None or nnz / PRESOLVE_NNZ_PER_SECOND <= 0.5 * left or opt.highs_options.get("presolve") == "off":
+        yield
+        return
+    saved = dict(opt.highs_options)
+    solver_logger("highs").info("presolve off for this solve: %d nonzeros, %.0f s left (it does not check its time limit)",
+             nnz, left)
+    opt.highs_options = {**saved, "presolve": "off"}
+    try:
+        yield
+    finally:
+        opt.highs_options = saved
 
 
 _UPDATE_CHECKS = ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",

@@ -14,7 +14,7 @@ from typing import Any
 
 import pyomo.environ as pyo
 
-from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph
+from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
     add_multiplicity_layers,
@@ -24,7 +24,12 @@ from milp_opacity.formulation.milp_model import (
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import Product
 from milp_opacity.runs.semantics import observed_set
-from milp_opacity.solvers.decoy_search import BitsetTooLarge, least_admissible, single_visit_decoy
+from milp_opacity.solvers.decoy_search import (
+    BitsetTooLarge,
+    admissible_decoy_periods,
+    least_admissible,
+    single_visit_decoy,
+)
 from milp_opacity.solvers.milp_cuts import _admissible
 from milp_opacity.solvers.milp_loop import _cut_loop, _solve_by_multiplicity
 from milp_opacity.solvers.milp_state import _OracleAnswer, _State
@@ -247,3 +252,23 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
     if outcome == "infeasible":
         return _OracleAnswer("none", upto=top)
     return _OracleAnswer(outcome)
+
+
+def decoy_at_period(inst: Instance, xp: Product, ts_prod: Product, period: int, opt: Any, solver: str, sub: _State, *,
+                    connectivity: str, verbose: bool, t_start: float, time_limit: float | None, max_iterations: int,
+                    decode_budget: int) -> _OracleAnswer:
+    """A decoy with period exactly ``period`` on ``xp`` (a word product: every loop of it shows one word), any
+    observation: the quick checks, then the exact clock model.  One place for the sequence oracle's question and
+    the relaxation's "does the set optimum's rho show a decoy's word" (``solvers/sequence_floor.py``)."""
+    graph = plain_loop_graph(xp)
+    if graph.num_nodes == 0:
+        return _OracleAnswer("none")
+    decoys = list(inst.decoys)  # type: ignore[arg-type]
+    bb = {"max_multiplicity": max(1, xp.automaton.num_states), "connectivity": connectivity}
+    admissible = admissible_decoy_periods(xp, graph, None, period, decoys, bb["max_multiplicity"])
+    ans = _decoy_quick(inst, xp, graph, bb, None, period, period, admissible, opt, solver, sub, verbose, t_start,
+                       time_limit)
+    if ans is None:
+        ans = _decoy_exact(inst, xp, ts_prod, graph, bb, None, period, period, opt, solver, sub, verbose, t_start,
+                           time_limit, max_iterations, decode_budget)
+    return ans

@@ -42,9 +42,15 @@ from milp_opacity.formulation.milp_model import letter_counts
 from milp_opacity.product.product import Product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_word, surveillance_cost
-from milp_opacity.solvers.decoy_search import admissible_decoy_periods, single_visit_decoy
+from milp_opacity.solvers.decoy_search import single_visit_decoy
 from milp_opacity.solvers.milp_loop import _solve_by_multiplicity
-from milp_opacity.solvers.milp_oracle import _decoy_exact, _decoy_quick, _fixed_decoy_model, _merge_sub, _oracle_state
+from milp_opacity.solvers.milp_oracle import (
+    _decoy_exact,
+    _fixed_decoy_model,
+    _merge_sub,
+    _oracle_state,
+    decoy_at_period,
+)
 from milp_opacity.solvers.milp_state import _OracleAnswer, _Proposal, _State
 from milp_opacity.synthesizer.observer import Observer
 from milp_opacity.synthesizer.word import (
@@ -340,19 +346,10 @@ class _SequenceOracle:
         """The set oracle's quick checks and exact clock model, on a word product, at one period."""
         t0 = time.perf_counter()
         sub, known = _oracle_state(self.st)
-        graph: LoopGraph = plain_loop_graph(xp)
-        if graph.num_nodes == 0:
-            ans: _OracleAnswer | None = _OracleAnswer("none")
-        else:
-            decoys = list(self.inst.decoys)  # type: ignore[arg-type]
-            bb = {"max_multiplicity": max(1, xp.automaton.num_states), "connectivity": self.bounds_kw["connectivity"]}
-            admissible = admissible_decoy_periods(xp, graph, None, period, decoys, bb["max_multiplicity"])
-            ans = _decoy_quick(self.inst, xp, graph, bb, None, period, period, admissible, self.opt, self.solver,
-                               sub, self.verbose, self.t_start, self.time_limit)
-            if ans is None:
-                ans = _decoy_exact(self.inst, xp, self.ts_prod, graph, bb, None, period, period, self.opt,
-                                   self.solver, sub, self.verbose, self.t_start, self.time_limit, self.max_iterations,
-                                   self.decode_budget)
+        ans = decoy_at_period(self.inst, xp, self.ts_prod, period, self.opt, self.solver, sub,
+                              connectivity=self.bounds_kw["connectivity"], verbose=self.verbose, t_start=self.t_start,
+                              time_limit=self.time_limit, max_iterations=self.max_iterations,
+                              decode_budget=self.decode_budget)
         _merge_sub(self.st, sub, known, t0, f"sequence oracle ({what}, P = {period}, word product "
                    f"{xp.num_states} states): {ans.outcome}")
         return ans

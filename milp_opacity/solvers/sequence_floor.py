@@ -40,8 +40,8 @@ from milp_opacity.reduce.letter_history import HistoryLift, lift_history, projec
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_word
 from milp_opacity.solvers.backends import make_solver
-from milp_opacity.solvers.decoy_search import admissible_decoy_periods, single_visit_decoy
-from milp_opacity.solvers.milp_oracle import _decoy_exact, _decoy_quick
+from milp_opacity.solvers.decoy_search import single_visit_decoy
+from milp_opacity.solvers.milp_oracle import decoy_at_period
 from milp_opacity.solvers.milp_state import _State
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
@@ -64,10 +64,6 @@ the plain engine is bounded, the lift, with the same structure and more states, 
 as soon as a level below their incumbent has infinitely many open candidate periods (``global_only``): only
 global answers are used, and such a level is never done.  Measured: ``grid_seq`` 6 is settled in 1.7 s, the
 case study's lift stops after 0.8 s."""
-BUILD_EDGES_PER_SECOND = 5_000
-"""Word-product edges the decoy MILP's Pyomo build handles per second (measured: 19,600 edges in 4–6 s on
-``gridmap_close`` 50); a model projected to outlast the relaxation's cap is not built (it took 17 s there on a
-3 s cap, before its quadratic row construction was fixed)."""
 LIFT_MAX_STATES = 100_000
 """The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
 
@@ -251,17 +247,13 @@ def _word_decoy(inst: Instance, plan: Plan, solver: str, threads: int | None, ca
         if got is not None:
             return got
     left = max(0.0, cap - (time.perf_counter() - t0))
-    if left <= 0 or graph.num_edges > BUILD_EDGES_PER_SECOND * left:
-        return None  # the decoy MILP's build cannot be interrupted: one that would overrun the cap is not started
+    if left <= 0:
+        return None
+    # its models are refused under the cap's deadline when their build would outlast it (formulation/build_budget.py)
     opt = make_solver(solver, time_limit=left, mip_gap=0.0, threads=threads, verbose=False)
-    bb = {"max_multiplicity": max(1, xw.automaton.num_states), "connectivity": "mixed"}
-    sub = _State()
-    start = time.perf_counter()
-    admissible = admissible_decoy_periods(xw, graph, None, period, decoys, bb["max_multiplicity"])
-    ans = _decoy_quick(inst, xw, graph, bb, None, period, period, admissible, opt, solver, sub, False, start, left)
-    if ans is None:
-        ans = _decoy_exact(inst, xw, build_product(inst, "true"), graph, bb, None, period, period, opt, solver,
-                           sub, False, start, left, 50, 20_000)
+    ans = decoy_at_period(inst, xw, build_product(inst, "true"), period, opt, solver, _State(), connectivity="mixed",
+                          verbose=False, t_start=time.perf_counter(), time_limit=left, max_iterations=50,
+                          decode_budget=20_000)
     if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:
         return _certified(inst, rho, ans.decoy, ans.gamma)
     return None
