@@ -144,3 +144,32 @@ def test_a_model_transferred_first_still_sees_cuts_added_before_its_next_solve()
     assert run_solver(opt, "highs", m, verbose=False, time_limit=30).status == "optimal"
     assert round(pyo.value(m.x)) == 3
     assert opt.update_config.check_for_new_or_removed_constraints  # restored after the first solve
+
+
+def test_highs_presolve_is_switched_off_only_for_a_solve_it_could_not_finish_in_time(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """HiGHS's presolve ignores the time limit: a solve whose model it could not presolve in half the time left runs
+    without it, and the options are restored after; small models, no limit or no HiGHS model yet: untouched."""
+    seen: list[Any] = []
+
+    class FakeHighs:
+        def __init__(self, nnz: int) -> None:
+            self._solver_model = SimpleNamespace(getNumNz=lambda: nnz)
+            self.highs_options: dict[str, Any] = {"mip_rel_gap": 0.0}
+
+        def solve_once(self) -> None:
+            seen.append(self.highs_options.get("presolve"))
+
+    rate = backends.PRESOLVE_NNZ_PER_SECOND
+    big = FakeHighs(nnz=int(rate * 20))  # 20 s of presolve at the slowest measured rate
+    with backends._presolve_within(big, 30.0):
+        big.solve_once()
+    with backends._presolve_within(big, 60.0):
+        big.solve_once()
+    with backends._presolve_within(big, None):
+        big.solve_once()
+    assert seen == ["off", None, None]
+    assert big.highs_options == {"mip_rel_gap": 0.0}  # restored
+    fresh = SimpleNamespace(highs_options={})  # no HiGHS model transferred yet: nothing to measure
+    with backends._presolve_within(fresh, 0.1):
+        assert "presolve" not in fresh.highs_options
