@@ -159,7 +159,7 @@ def test_relaxation_hands_the_lazy_engine_its_key_floor(monkeypatch: pytest.Monk
     from milp_opacity.solvers import sequence_floor
 
     monkeypatch.setattr(sequence_floor, "SHARE", 1.0)  # the lift's budget, not the machine's speed, decides
-    monkeypatch.setattr(sequence_floor, "LIFT_CAP", 40.0)
+    monkeypatch.setattr(sequence_floor, "LIFT_CAP_LIMITED", 40.0)
     inst = family("gridmap_far", 10, 1).with_options(observation="sequence")
     r = mo.solve(inst, time_limit=60, max_iterations=1)  # one master solve per level after that
     assert r.plan is not None and mo.certify(inst, r.plan).ok

@@ -64,6 +64,10 @@ the plain engine is bounded, the lift, with the same structure and more states, 
 as soon as a level below their incumbent has infinitely many open candidate periods (``global_only``): only
 global answers are used, and such a level is never done.  Measured: ``grid_seq`` 6 is settled in 1.7 s, the
 case study's lift stops after 0.8 s."""
+LIFT_CAP_LIMITED = 15.0
+"""The same, under a time limit (still at most ``SHARE`` of it): the lift settles most maps it can settle in 4–8 s
+(``gridmap_random`` 50 s0: 3.3 s of plain stage, then 4.5 s of lift, proven 0.2 s before an 8-s cap, and lost to
+it with a second solve on the machine), so a solve given a minute gives it room; without a limit it keeps 8 s."""
 LIFT_MAX_STATES = 100_000
 """The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
 
@@ -92,7 +96,7 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     out.stats.update(out.stats.pop("stage", {}))
     if not done and out.stats.get("set_status") == Status.OPTIMAL.value:
         used = time.perf_counter() - t0
-        cap = LIFT_CAP if time_limit is None else min(LIFT_CAP, SHARE * time_limit)
+        cap = LIFT_CAP if time_limit is None else min(LIFT_CAP_LIMITED, SHARE * time_limit)
         budget2 = cap - used
         lift = lift_history(instance, 2, max_states=LIFT_MAX_STATES) if budget2 > 0.2 else None
         if lift is None:
