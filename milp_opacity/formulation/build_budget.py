@@ -25,9 +25,9 @@ TRANSFER_FACTOR = 4.0
 SAMPLE_EDGES = 5_000
 """Only models with at least this many graph edges calibrate the rate (small ones are all overhead)."""
 SOLVE_SHARE = 0.5
-"""Share of the time left a model's build and transfer must leave for its solve.  The solve of a model is never
-quicker than its transfer on the models this rule can refuse (hundreds of thousands of rows): one that would
-start with less time than its transfer took would only end at the time limit (measured: the first master of
+"""Share of the time left a model's build and transfer must leave for its solve.  On the models this rule can refuse
+(hundreds of thousands of rows) no solve we measured was quicker than the transfer: one that would start with less
+time than its transfer took only ended at the time limit, or past it (measured: the first master of
 ``roadmap_random`` 1000 s1 in the sequence model, 7 s to build and 34 s to transfer with 49 s left, stopped by
 the watchdog at 65 s of a 60-s solve)."""
 
