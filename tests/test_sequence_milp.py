@@ -260,3 +260,25 @@ def test_every_word_cut_is_safe(name: str, monkeypatch: pytest.MonkeyPatch) -> N
                         counts[inst.observed(q)] = counts.get(inst.observed(q), 0) + 1
                 ratio = {c / a.letter_counts.get(o, 0) if a.letter_counts.get(o) else -1 for o, c in counts.items()}
                 assert not (set(counts) == set(a.letter_counts) and len(ratio) == 1 and -1 not in ratio), run
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_accepting_positions_agree_with_one_search_per_start(seed: int) -> None:
+    """The sequence oracle's entries of a TS loop come from one graph for all positions; each answer equals the
+    per-start search it replaced (random missions, so that acceptance depends on where the loop is entered)."""
+    import networkx as nx
+
+    from milp_opacity.decode.prefix import _accepting_from, accepting_positions
+
+    inst = random_instance(seed, n_states=6, n_aps=3, p_unlabelled=0.2, extra_edges=4, observation="sequence")
+    prod = build_product(inst, inst.mission)
+    ts = nx.DiGraph([(e[0], e[1]) for e in inst.edges])
+    loops = [c for _, c in zip(range(12), nx.simple_cycles(ts))]
+    loops += [c + c for c in loops[:3]]  # loops read twice: the automaton may need both rounds
+    assert loops
+    for loop in loops:
+        got = accepting_positions(prod, loop)
+        for i, q in enumerate(loop):
+            rot = loop[i:] + loop[:i]
+            want = [v for v in range(len(prod.nodes)) if prod.ts_state(v) == q and _accepting_from(prod, v, rot)]
+            assert got[i] == want, (loop, i)

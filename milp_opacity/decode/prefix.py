@@ -38,14 +38,51 @@ def _accepting_from(prod: Product, start: int, loop: Sequence[str]) -> bool:
                 if (j, u) not in seen:
                     seen.add((j, u))
                     todo.append((j, u))
+    return bool(_accepting_cycles(prod, g))
+
+
+def _accepting_cycles(prod: Product, g: nx.DiGraph) -> set[tuple[int, int]]:
+    """The nodes ``(position, product state)`` of ``g`` on a cycle through an accepting product state."""
+    out: set[tuple[int, int]] = set()
     for comp in nx.strongly_connected_components(g):
         if len(comp) == 1:
             (x,) = comp
             if not g.has_edge(x, x):
                 continue
         if any(v in prod.accepting for _, v in comp):
-            return True
-    return False
+            out |= comp
+    return out
+
+
+def accepting_positions(prod: Product, loop: Sequence[str]) -> dict[int, list[int]]:
+    """For every position ``i`` of ``loop``: the product states over ``loop[i]`` from which the product has an
+    accepting run along ``rot_i(loop)^ω`` — :func:`_accepting_from` for every start at once (one graph over
+    (position, product state), its accepting cycles, and what reaches them), where asking it per start was
+    quadratic in the loop's length."""
+    n = len(loop)
+    g = nx.DiGraph()
+    over: dict[str, list[int]] = {}
+    for v in range(len(prod.nodes)):
+        over.setdefault(prod.ts_state(v), []).append(v)
+    for i, q in enumerate(loop):
+        nxt = loop[(i + 1) % n]
+        for v in over.get(q, []):
+            g.add_node((i, v))
+            for u in prod.succ[v]:
+                if prod.ts_state(u) == nxt:
+                    g.add_edge((i, v), ((i + 1) % n, u))
+    good = _accepting_cycles(prod, g)
+    todo = list(good)
+    while todo:  # everything that reaches an accepting cycle
+        x = todo.pop()
+        for y in g.predecessors(x):
+            if y not in good:
+                good.add(y)
+                todo.append(y)
+    out: dict[int, list[int]] = {i: [] for i in range(n)}
+    for i, v in sorted(good):
+        out[i].append(v)
+    return out
 
 
 def cheapest_prefix(prod: Product, loop: Sequence[str], observed: frozenset[str] | None) -> tuple[Lasso, int] | None:

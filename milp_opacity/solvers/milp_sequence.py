@@ -35,7 +35,7 @@ from typing import Any
 
 import pyomo.environ as pyo
 
-from milp_opacity.decode.prefix import _accepting_from, cheapest_prefix_for_word
+from milp_opacity.decode.prefix import accepting_positions, cheapest_prefix_for_word
 from milp_opacity.decode.runs import _all_circuits, _harmonic_decoy, _period_orderings
 from milp_opacity.formulation.lifted import LoopGraph, plain_loop_graph
 from milp_opacity.formulation.milp_model import letter_counts
@@ -97,8 +97,7 @@ class _SequenceOracle:
     # primitive letter counts -> (refuted period intervals, periods with a decoy)
     _counts_seen: dict[tuple[tuple[tuple[str, ...], int], ...], tuple[list[tuple[int, int]], set[int]]] = field(
         default_factory=dict, repr=False)
-    _over: dict[str, list[int]] = field(default_factory=dict, repr=False)  # TS state -> rho's product states
-    _accepts: dict[tuple[int, tuple[str, ...]], bool] = field(default_factory=dict, repr=False)
+    _accepts: dict[tuple[str, ...], dict[int, list[int]]] = field(default_factory=dict, repr=False)
 
     @property
     def observer(self) -> Observer:
@@ -192,6 +191,8 @@ class _SequenceOracle:
             for gap in sorted(by_gap):
                 classes: dict[tuple[Letter, ...], _Class] = {}
                 for loop in by_gap[gap]:
+                    if self._out_of_time():  # orderings of long loops are many: pure Python, no backend limit
+                        return _OracleAnswer("time_limit")
                     self._add_ordering(classes, loop, self._entries)
                 ans, unsure = self._check_classes(classes, prop.period)
                 undecided = undecided or unsure
@@ -213,6 +214,8 @@ class _SequenceOracle:
         self.stats["orderings"] += len(circuits)
         classes = {}
         for c in circuits:
+            if self._out_of_time():
+                return _OracleAnswer("time_limit")
             self._add_ordering(classes, [prod.ts_state(g.node_product(i)) for i in c],
                                lambda i, _, c=c: [g.node_product(c[i])])
         ans, undecided = self._check_classes(classes, prop.period)
@@ -224,18 +227,10 @@ class _SequenceOracle:
 
     def _entries(self, i: int, loop: list[str]) -> list[int]:
         """rho's product states at position ``i`` of a TS loop from which the automaton accepts the loop."""
-        if not self._over:
-            for v, (q, _) in enumerate(self.prod.nodes):
-                self._over.setdefault(q, []).append(v)
-        rot = tuple(loop[i:] + loop[:i])
-        out = []
-        for v in self._over.get(loop[i], []):
-            key = (v, rot)
-            if key not in self._accepts:
-                self._accepts[key] = _accepting_from(self.prod, v, list(rot))
-            if self._accepts[key]:
-                out.append(v)
-        return out
+        key = tuple(loop)
+        if key not in self._accepts:
+            self._accepts[key] = accepting_positions(self.prod, loop)
+        return self._accepts[key][i]
 
     def _check_classes(self, classes: dict[tuple[Letter, ...], _Class], period: int) -> tuple[_OracleAnswer, bool]:
         """Per class of loop words: the class-level check (cached), then the word product with rho's prefixes.
