@@ -61,12 +61,10 @@ def accepting_positions(prod: Product, loop: Sequence[str]) -> dict[int, list[in
     quadratic in the loop's length."""
     n = len(loop)
     g = nx.DiGraph()
-    over: dict[str, list[int]] = {}
-    for v in range(len(prod.nodes)):
-        over.setdefault(prod.ts_state(v), []).append(v)
+    buchi = range(prod.automaton.num_states)
     for i, q in enumerate(loop):
         nxt = loop[(i + 1) % n]
-        for v in over.get(q, []):
+        for v in (prod.index[(q, b)] for b in buchi if (q, b) in prod.index):
             g.add_node((i, v))
             for u in prod.succ[v]:
                 if prod.ts_state(u) == nxt:

@@ -21,7 +21,9 @@ from milp_opacity import limits
 from milp_opacity.limits import TimeLimitReached
 
 TRANSFER_FACTOR = 4.0
-"""Seconds to build *and* transfer a model, per second its Pyomo build took (measured: 2.5 + 11 s)."""
+"""Seconds to build *and* transfer a model, per second its Pyomo build took.  Measured 5.4 (``gridmap_far`` 20: 2.5 s to
+build, 11 s to transfer) and 5.9 (``roadmap_random`` 1000 s1: 7 s and 34 s); 4 errs on the side of building, since
+:data:`SOLVE_SHARE` already keeps half the time left for the solve."""
 SAMPLE_EDGES = 5_000
 """Only models with at least this many graph edges calibrate the rate (small ones are all overhead)."""
 SOLVE_SHARE = 0.5
@@ -71,7 +73,7 @@ def model_kind(graphs: Iterable[str]) -> str:
 def rate(kind: str) -> BuildRate:
     """The rate that projects a model of ``kind``: its calibration in this process, else its prior."""
     got = RATES.get(kind)
-    return got if got is not None and got.edges else PRIORS.get(kind, PRIORS["decoy"])
+    return got if got is not None and got.edges else PRIORS[kind]
 
 
 def record(kind: str, edges: int, seconds: float) -> None:

@@ -251,8 +251,8 @@ def _presolve_within(opt: Any, left: float | None) -> Iterator[None]:
         yield
         return
     saved = dict(opt.highs_options)
-    solver_logger("highs").info("presolve off for this solve: %d nonzeros, %.0f s left (it does not check its time limit)",
-             nnz, left)
+    solver_logger("highs").info("presolve off for this solve: %d nonzeros, %.0f s left (it does not check its "
+                                "time limit)", nnz, left)
     opt.highs_options = {**saved, "presolve": "off"}
     try:
         yield

@@ -256,11 +256,12 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
 
 def decoy_at_period(inst: Instance, xp: Product, ts_prod: Product, period: int, opt: Any, solver: str, sub: _State, *,
                     connectivity: str, verbose: bool, t_start: float, time_limit: float | None, max_iterations: int,
-                    decode_budget: int) -> _OracleAnswer:
+                    decode_budget: int, graph: LoopGraph | None = None) -> _OracleAnswer:
     """A decoy with period exactly ``period`` on ``xp`` (a word product: every loop of it shows one word), any
     observation: the quick checks, then the exact clock model.  One place for the sequence oracle's question and
-    the relaxation's "does the set optimum's rho show a decoy's word" (``solvers/sequence_floor.py``)."""
-    graph = plain_loop_graph(xp)
+    the relaxation's "does the set optimum's rho show a decoy's word" (``solvers/sequence_floor.py``).
+    ``graph``: ``xp``'s plain loop graph, if the caller has it already."""
+    graph = plain_loop_graph(xp) if graph is None else graph
     if graph.num_nodes == 0:
         return _OracleAnswer("none")
     decoys = list(inst.decoys)  # type: ignore[arg-type]

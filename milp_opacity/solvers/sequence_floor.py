@@ -257,7 +257,7 @@ def _word_decoy(inst: Instance, plan: Plan, solver: str, threads: int | None, ca
     opt = make_solver(solver, time_limit=left, mip_gap=0.0, threads=threads, verbose=False)
     ans = decoy_at_period(inst, xw, build_product(inst, "true"), period, opt, solver, _State(), connectivity="mixed",
                           verbose=False, t_start=time.perf_counter(), time_limit=left, max_iterations=50,
-                          decode_budget=20_000)
+                          decode_budget=20_000, graph=graph)
     if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:
         return _certified(inst, rho, ans.decoy, ans.gamma)
     return None
