@@ -108,6 +108,47 @@ def test_prefix_tie_break_is_stated() -> None:
         assert r.plan.prefix_cost <= ref.plan.prefix_cost
 
 
+
+def test_station_milp_projected_past_its_budget_is_not_built(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The prefix tie-break's station MILP is sized before it is built (its build and transfer cannot be
+    interrupted): one projected past its budget is skipped, the plan and its (J, P) proof stand, and the
+    tie-break says why it is not proven.  The projection counts the arcs the build would make."""
+    from milp_opacity.formulation import build_budget
+
+    inst = mo.load_instance("models/grid_n5_s0.yaml")
+    base = mo.solve(inst, price_of_opacity=False)
+    assert base.stats["milp"]["solves"] >= 1 and base.plan.prefix_cost > 0
+    assert base.stats["model"]["arcs"] > 0
+    monkeypatch.setattr(build_budget, "SAMPLE_EDGES", 1)
+    monkeypatch.setattr(build_budget, "RATES", {})
+    monkeypatch.setitem(build_budget.PRIORS, "station", build_budget.BuildRate(edges=1, seconds=60.0))
+    r = mo.solve(inst, price_of_opacity=False)
+    assert r.status == mo.Status.OPTIMAL and r.bounds == {}
+    assert (r.objective, r.plan.period) == (base.objective, base.plan.period)
+    assert r.stats["milp"]["solves"] == 0 and r.stats["milp"]["refused"] >= 1
+    assert r.stats["milp"]["refused_arcs"] >= base.stats["model"]["arcs"]
+    assert "was not built" in r.stats["tie_breaks"]["prefix_cost"]
+
+
+def test_station_milp_size_is_known_before_it_is_built(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``loop_model_arcs`` (the projection's size) is the number of arcs ``build_loop_model`` makes."""
+    from milp_opacity.formulation import station_model
+
+    real = station_model.build_loop_model
+    seen: list[tuple[int, int]] = []
+
+    def counted(rl, station, observed, period):  # type: ignore[no-untyped-def]
+        built = real(rl, station, observed, period)
+        if built is not None:
+            seen.append((built[1].stats["arcs"], station_model.loop_model_arcs(rl, station, period)))
+        return built
+
+    monkeypatch.setattr(station_model, "build_loop_model", counted)
+    for name in ("roadmap_far_n100_s0", "grid_n5_s0", "road_n64_s0"):
+        mo.solve(mo.load_instance(f"models/{name}.yaml"), price_of_opacity=False)
+    assert seen and all(built == projected for built, projected in seen), seen
+
+
 @pytest.mark.parametrize(("field", "value"), [("xi_period", 9), ("k", None), ("k", 2), ("J_xi_pi", 4),
                                                ("J_xi_gamma", None), ("period", 4), ("prefix_cost", 3)])
 def test_check_verifies_every_number_a_plan_file_states(field: str, value: object, tmp_path) -> None:

@@ -216,3 +216,27 @@ def test_station_floor_cuts_are_counted_and_added_once_per_period_range() -> Non
     first = list(st.ep_cuts)
     _station_floor_cuts(inst, got["oracle"], 12, 24, st)
     assert st.ep_cuts[:len(first)] == first and all(hi > 12 for _, _, hi in st.ep_cuts[len(first):])
+
+
+@pytest.mark.parametrize(("time_limit", "plain", "lift"), [(None, 15.0, 8.0), (60.0, 15.0, 15.0), (20.0, 5.0, 5.0)])
+def test_relaxation_stage_budgets(monkeypatch: pytest.MonkeyPatch, time_limit: float | None, plain: float,
+                                  lift: float) -> None:
+    """The plain stage may use min(CAP, ¼ of a limit) (a map's reduction alone takes seconds: 3 s left a road
+    network of 2,945 junctions without any answer); the lift gets what is left of min(15 s, ¼ of the limit)
+    since step 0 began, or ``LIFT_CAP`` of its own without a limit."""
+    from milp_opacity.solvers import sequence_floor
+
+    budgets: list[float] = []
+
+    def stage(instance, out, lift_, budget, t0, **kw):  # type: ignore[no-untyped-def]
+        budgets.append(budget)
+        out.stats["stage"] = {"set_status": "optimal"}  # a global plain optimum that is not sequence-opaque
+        return False
+
+    monkeypatch.setattr(sequence_floor, "_stage", stage)
+    inst = mo.load_instance("models/case_study.yaml").with_options(observation="sequence")
+    sequence_floor.set_relaxation(inst, solver="highs", time_limit=time_limit, threads=None, verbose=False,
+                                  max_iterations=10, decode_budget=100)
+    assert len(budgets) == 2
+    assert budgets[0] == pytest.approx(plain)
+    assert lift - 0.5 <= budgets[1] <= lift

@@ -59,10 +59,13 @@ times a master per graph edge, so one rate for both mis-projects one of them."""
 PRIORS: dict[str, BuildRate] = {
     "master": BuildRate(edges=SAMPLE_EDGES, seconds=SAMPLE_EDGES * 7.0 / 213_650),
     "decoy": BuildRate(edges=SAMPLE_EDGES, seconds=SAMPLE_EDGES * 2.5 / 19_600),
+    "station": BuildRate(edges=SAMPLE_EDGES, seconds=SAMPLE_EDGES * 1.74 / 18_789),
 }
 """The rates before this process built a model of its kind with :data:`SAMPLE_EDGES` edges, measured on this project's
 CI-sized machine (2 cores): a 213,650-edge master built in 7.0 s, a 19,600-edge decoy model (with its clock copies)
-in 2.0–2.5 s (``gridmap_close`` 50 s0 in the sequence model).  A faster machine only refuses a little early."""
+in 2.0–2.5 s (``gridmap_close`` 50 s0 in the sequence model), the station engine's prefix MILP
+(:mod:`milp_opacity.formulation.station_model`, one arc per segment weight) with 18,789 arcs in 1.74 s (a road
+network of 2,945 junctions, ``λ = 1337``).  A faster machine only refuses a little early."""
 
 
 def model_kind(graphs: Iterable[str]) -> str:

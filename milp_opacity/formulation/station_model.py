@@ -43,6 +43,18 @@ class LoopModelMap:
     stats: dict[str, int] = field(default_factory=dict)
 
 
+def loop_model_arcs(rl: RhoLoops, station: int, period: int) -> int:
+    """How many arcs (monitor arc, segment weight) :func:`build_loop_model` would give the model at ``station``:
+    its size, known before it is built (one arc per weight ``≤ min(λ, P)`` of each monitor arc's set)."""
+    mg, _ = rl.graphs[station]
+    lam = min(rl.lam, period)
+    total = 0
+    for i in range(mg.digraph.num_arcs):
+        ws = mg.digraph.arc(i)[2]
+        total += 1 if isinstance(ws, int) else len(ws.elements(1, lam))
+    return total
+
+
 def build_loop_model(rl: RhoLoops, station: int, observed: int, period: int) -> tuple[pyo.ConcreteModel, LoopModelMap] | None:
     """The model for loops entering at ``station`` (None if no valid end exists there)."""
     mg, _ = rl.graphs[station]

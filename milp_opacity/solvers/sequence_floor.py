@@ -53,21 +53,28 @@ log = logging.getLogger("milp_opacity.milp")
 
 SHARE = 0.25
 """Share of a time limit the set relaxation may use (the lazy sequence engine gets the rest) ..."""
-CAP = 3.0
+CAP = 15.0
 """... and at most this many seconds (also without a time limit): it is a shortcut, the proof is elsewhere.
-The station engine proves most set instances in well under a second; one it cannot prove would
-otherwise keep raising its horizon."""
+The station engine proves most set instances in well under a second, and stops by itself where a level has
+infinitely many open candidate periods (``global_only``); on maps of thousands of junctions its reduction alone
+takes several seconds (a road network of 2,945 junctions: 9.7 s to the set optimum, which has a decoy with its
+word, so that is the sequence answer for every period; with 3 s, the cap until this was measured, the stage
+stopped in its decoy period sets and the lazy engine, on a 5,883-state product, ended at the time limit with no
+plan)."""
+WORD_CAP = 3.0
+"""Seconds a relaxation's optimum may spend looking for a decoy with its rho's word (within the stage's budget):
+on 20×20 maps that search took 9–37 s when it had no cap of its own."""
 LIFT_CAP = 8.0
-"""Seconds from the start of the relaxation (the plain set model's time included) the bigram lift may run until
-(within ``SHARE`` of a time limit).  It runs only after a global plain optimum that is not sequence-opaque (where
-the plain engine is bounded, the lift, with the same structure and more states, is bounded too), and both stop
-as soon as a level below their incumbent has infinitely many open candidate periods (``global_only``): only
-global answers are used, and such a level is never done.  Measured: ``grid_seq`` 6 is settled in 1.7 s, the
-case study's lift stops after 0.8 s."""
+"""Seconds the bigram lift may run after the plain stage without a time limit.  It runs only after a global plain
+optimum that is not sequence-opaque (where the plain engine is bounded, the lift, with the same structure and more
+states, is bounded too), and both stop as soon as a level below their incumbent has infinitely many open candidate
+periods (``global_only``): only global answers are used, and such a level is never done.  Measured: ``grid_seq``
+6 is settled in 1.7 s, the case study's lift stops after 0.8 s."""
 LIFT_CAP_LIMITED = 15.0
-"""The same, under a time limit (still at most ``SHARE`` of it): the lift settles most maps it can settle in 4–8 s
-(``gridmap_random`` 50 s0: 3.3 s of plain stage, then 4.5 s of lift, proven 0.2 s before an 8-s cap, and lost to
-it with a second solve on the machine), so a solve given a minute gives it room; without a limit it keeps 8 s."""
+"""Under a time limit, seconds from the start of the relaxation (the plain stage's time included) the lift may run
+until, and at most ``SHARE`` of the limit: the lift settles most maps it can settle in 4–8 s (``gridmap_random``
+50 s0: 3.3 s of plain stage, then 4.5 s of lift, proven 0.2 s before an 8-s cap, and lost to it with a second
+solve on the machine), so a solve given a minute gives it room."""
 LIFT_MAX_STATES = 100_000
 """The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
 
@@ -96,8 +103,7 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     out.stats.update(out.stats.pop("stage", {}))
     if not done and out.stats.get("set_status") == Status.OPTIMAL.value:
         used = time.perf_counter() - t0
-        cap = LIFT_CAP if time_limit is None else min(LIFT_CAP_LIMITED, SHARE * time_limit)
-        budget2 = cap - used
+        budget2 = LIFT_CAP if time_limit is None else min(LIFT_CAP_LIMITED, SHARE * time_limit) - used
         lift = lift_history(instance, 2, max_states=LIFT_MAX_STATES) if budget2 > 0.2 else None
         if lift is None:
             out.stats["bigrams"] = {"outcome": "not run (" + ("no time left" if budget2 <= 0.2 else
@@ -179,7 +185,7 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         if best is not None and (best.J_rho, best.period) == (r.plan.J_rho, r.plan.period):
             plan: Plan | None = best  # a run that is its own decoy with the relaxation's optimum key
         else:
-            plan = _sequence_opaque(instance, found, solver, threads, min(budget, time.perf_counter() - t0 + CAP), t0)
+            plan = _sequence_opaque(instance, found, solver, threads, min(budget, time.perf_counter() - t0 + WORD_CAP), t0)
         if plan is not None:
             res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=solver,
                          J_star=r.J_star, plan=plan, objective=plan.J_rho, bound=plan.J_rho, gap=0.0)

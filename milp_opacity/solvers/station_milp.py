@@ -29,16 +29,22 @@ def cheapest_by_milp(run: _Run, rl: RhoLoops, e: int, p: int) -> Lasso | None:
     stands).  ``run.milp["complete"]`` says whether every entry's model was solved to optimality."""
     import pyomo.environ as pyo
 
-    from milp_opacity.formulation.station_model import build_loop_model, cut_support, solution_walk
+    from milp_opacity.formulation import build_budget
+    from milp_opacity.formulation.station_model import build_loop_model, cut_support, loop_model_arcs, solution_walk
     from milp_opacity.solvers.backends import run_solver
 
     best: tuple[float, Lasso] | None = None
     t_end = time.perf_counter() + MILP_BUDGET
     complete = True
     for s in rl.graphs:
+        if not _affordable(run, loop_model_arcs(rl, s, p), t_end):
+            complete = False
+            continue
         tb = time.perf_counter()
         built = build_loop_model(rl, s, e, p)
         run.milp["build_time"] += time.perf_counter() - tb
+        if built is not None:
+            build_budget.record("station", built[1].stats["arcs"], time.perf_counter() - tb)
         if built is None:
             continue
         model, mmap = built
@@ -72,6 +78,24 @@ def cheapest_by_milp(run: _Run, rl: RhoLoops, e: int, p: int) -> Lasso | None:
         complete = complete and solved
     run.milp["complete"] = complete
     return None if best is None else best[1]
+
+
+def _affordable(run: _Run, arcs: int, t_end: float) -> bool:
+    """Whether a model of ``arcs`` arcs can be built and handed to the solver with
+    :data:`~milp_opacity.formulation.build_budget.SOLVE_SHARE` of this step's time left for its solve (neither
+    phase can be interrupted: on a road network of 2,945 junctions an 18,789-arc model took 7 s of a 4-s
+    budget before its solve began, and the solve then had none).  A refused model is counted in
+    ``run.milp["refused"]``."""
+    from milp_opacity.formulation import build_budget
+
+    left = run.left()
+    budget = t_end - time.perf_counter() if left is None else min(left, t_end - time.perf_counter())
+    cost = build_budget.rate("station").projected(arcs)
+    if cost <= (1.0 - build_budget.SOLVE_SHARE) * budget:
+        return True
+    run.milp["refused"] = run.milp.get("refused", 0) + 1
+    run.milp["refused_arcs"] = max(arcs, run.milp.get("refused_arcs", 0))
+    return False
 
 
 def final_level_by_milp(run: _Run, segs: SegmentGraph, prefixes: Any) -> None:

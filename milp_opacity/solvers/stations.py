@@ -510,7 +510,9 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
         prefix = ("proven" if inc.prefix_cost == 0 else
                   "cheapest among all loops entering the period at a π-station (station MILP); a loop entered "
                   "mid-stretch may have a cheaper prefix" if run.milp.get("complete") else
-                  "cheapest among the loops decoded (the station MILP did not finish), not proven minimal")
+                  "cheapest among the loops decoded (the station MILP " + (
+                      "was not built: projected to outlast its budget" if run.milp.get("refused") else
+                      "did not finish") + "), not proven minimal")
         result.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": prefix}
 
 
