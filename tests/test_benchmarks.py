@@ -273,3 +273,31 @@ def test_report_compares_new_default_current_and_unconstrained(tmp_path: Path) -
     assert report.main([str(path), "--out-dir", str(swapped), "--no-plots", "--new", CURRENT_SERIES,
                         "--current", NEW_DEFAULT_SERIES]) == 0
     assert "| gridmap_far | 1 | 4 | 4 | 4 | 4 |" in (swapped / "report.md").read_text()
+
+
+@pytest.mark.parametrize(("kind", "size"), [("grid8", 8), ("road", 120)])
+def test_independent_maps_are_valid_instances_and_their_answers_certify(kind: str, size: int, tmp_path: Path) -> None:
+    """benchmarks/independent_maps.py: maps from another generator than ours, strongly connected, six stations;
+    a small one solves in both models with a certified plan, and the script writes its CSV."""
+    import networkx as nx
+
+    from benchmarks import independent_maps
+
+    inst = independent_maps.build(kind, size, 0, "sequence")
+    g = nx.DiGraph(list(inst.edges))
+    assert nx.is_strongly_connected(g) and g.number_of_nodes() == inst.num_states
+    assert sum(1 for q in inst.states if inst.label(q)) == 6
+    for obs in ("set", "sequence"):
+        row = independent_maps.run(kind, size, 0, obs, 30.0)
+        assert row["status"] in ("optimal", "optimal_within_bounds", "feasible", "infeasible")
+        assert row["J_rho"] is None or row["certified"]
+    with pytest.raises(ValueError, match="grid8"):
+        independent_maps.build("hex", size, 0)
+    out = tmp_path / "m.csv"
+    monkey_maps = ((kind, size, 0),)
+    independent_maps.MAPS, saved = monkey_maps, independent_maps.MAPS
+    try:
+        independent_maps.main(["--time-limit", "20", "--out", str(out), "--observation", "set"])
+    finally:
+        independent_maps.MAPS = saved
+    assert len(list(csv.DictReader(out.open()))) == 1
