@@ -240,3 +240,31 @@ def test_relaxation_stage_budgets(monkeypatch: pytest.MonkeyPatch, time_limit: f
     assert len(budgets) == 2
     assert budgets[0] == pytest.approx(plain)
     assert lift - 0.5 <= budgets[1] <= lift
+
+
+def test_a_relaxation_plan_without_a_proof_still_seeds_the_lazy_engine(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Seed 20 (5 states, 4 propositions): the set optimum's rho has a decoy with its word.  Where the station
+    engine cannot prove its plan (a road network of 2,945 junctions: two periods undecided), that plan, checked
+    for a decoy with rho's word, is still the lazy engine's first incumbent (there: J = 186 = the global lower
+    bound instead of the own-decoy run's 954).  Simulated by reporting the proven answer as merely feasible."""
+    from milp_opacity.solvers import stations
+
+    inst = random_instance(20, n_states=5, observation="sequence", n_aps=4, p_unlabelled=0.1, extra_edges=3)
+    proven = mo.solve(inst, price_of_opacity=False)
+    assert proven.status == mo.Status.OPTIMAL and "set model's optimum" in proven.message
+    assert proven.plan.rho != proven.plan.xi
+    real = stations.solve_stations
+
+    def unproven(*args, **kwargs):  # type: ignore[no-untyped-def]
+        r = real(*args, **kwargs)
+        if r.status == mo.Status.OPTIMAL:
+            r.status = mo.Status.FEASIBLE
+        return r
+
+    monkeypatch.setattr(stations, "solve_stations", unproven)
+    r = mo.solve(inst, price_of_opacity=False, max_period=20)
+    rel = r.stats["set_relaxation"]
+    assert rel["word_decoy_plan"] == {"J_rho": proven.plan.J_rho, "period": proven.plan.period}
+    assert r.stats["seed"]["from"] == "the set model's plan, with a decoy showing its word"
+    assert (r.plan.J_rho, r.plan.period) == (proven.plan.J_rho, proven.plan.period)
+    assert mo.certify(inst, r.plan).ok

@@ -131,7 +131,8 @@ def solve_milp(
     fallback = ""
     floor: float | None = None
     relaxation: dict[str, Any] = {}
-    own_decoy: Plan | None = None
+    seed: Plan | None = None
+    seed_from = ""
     station_oracle: DecoyOracle | None = None
     key_floor: tuple[int, int] | None = None
     if formulation == "stations" and instance.observation != "set":
@@ -144,7 +145,7 @@ def solve_milp(
             if got.result is not None:
                 got.result.wall_time = time.perf_counter() - t_start
                 return got.result
-            floor, relaxation, own_decoy = got.floor, got.stats, got.own_decoy
+            floor, relaxation, seed, seed_from = got.floor, got.stats, got.seed, got.seed_from
             station_oracle, key_floor = got.decoy_oracle, got.key_floor
     if formulation == "stations":
         from milp_opacity.solvers.stations import solve_stations
@@ -187,24 +188,24 @@ def solve_milp(
     result.stats["xi_graph"] = {"nodes": xi_graph.num_nodes, "edges": xi_graph.num_edges}
     if formulation != "monolithic":
         _attach_oracle(eng)
-    # the set relaxation's own-decoy run starts the search, unless it lies outside a user's bound
-    seed = own_decoy if own_decoy is not None and (max_period is None or own_decoy.period <= max_period) else None
-    srch = _search_levels(eng, result, adaptive, max_gap, seed)
+    # the set relaxation's best sequence-opaque plan starts the search, unless it lies outside a user's bound
+    seed = seed if seed is not None and (max_period is None or seed.period <= max_period) else None
+    srch = _search_levels(eng, result, adaptive, max_gap, seed, seed_from)
     _report(eng, srch, result, mip_gap, max_gap)
     if seed is not None and result.plan is not None and (result.plan.J_rho, result.plan.period) == (
             seed.J_rho, seed.period):
-        result.message = ("plan: a run that is its own decoy (rho = xi, found by the set model's station engine)"
-                          + ("; " + result.message if result.message else ""))
+        result.message = f"plan: {seed_from}" + ("; " + result.message if result.message else "")
     if fallback:
         result.message = fallback + ("; " + result.message if result.message else "")
     return result
 
 
 def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | None,
-                   seed: Plan | None = None) -> _Search:
+                   seed: Plan | None = None, seed_from: str = "") -> _Search:
     """Period levels in turn (raised while time allows when ``adaptive``); a stop keeps the incumbent.
 
-    ``seed``: a certified plan to start from (the sequence model's own-decoy run). Levels then search
+    ``seed``: a certified plan to start from (the sequence model's relaxation: an own-decoy run, or a relaxation's
+    plan with a decoy showing its word). Levels then search
     ``J_rho ≤ J_seed`` until one reaches the seed's period (a plan with its ``J`` and a smaller period
     beats it), ``J_rho < J_seed`` after: the seed is optimal within every level completed past its period."""
     instance, prod, xi_graph, j_star, pmax = eng.instance, eng.prod, eng.xi_graph, eng.j_star, eng.pmax
@@ -212,7 +213,7 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
     srch = _Search()
     if seed is not None:
         srch.offer(seed, "optimal")
-        result.stats["seed"] = {"J_rho": seed.J_rho, "period": seed.period, "from": "own-decoy run (set model)"}
+        result.stats["seed"] = {"J_rho": seed.J_rho, "period": seed.period, "from": seed_from or "given"}
     floors_done = 0
     base = int(result.J_star) if result.J_star is not None and not math.isinf(result.J_star) else int(j_star)
     levels = _period_ladder(base, int(j_star), pmax, None if seed is None else seed.period)

@@ -87,6 +87,8 @@ class SetRelaxation:
     floor: float | None = None  # a global lower bound on J_rho
     stats: dict[str, Any] = field(default_factory=dict)
     own_decoy: Plan | None = None  # the best run found that is its own decoy (rho = xi): sequence-opaque as it is
+    seed: Plan | None = None  # the best sequence-opaque plan found: own_decoy, or a relaxation's plan with a word decoy
+    seed_from: str = ""  # where ``seed`` came from, for the result's message
     key_floor: tuple[int, int] | None = None  # a global lower bound on (J_rho, P) of every sequence-opaque plan
     decoy_oracle: DecoyOracle | None = None  # the plain stage's station decoy oracle: exact set-model (E, P) answers
 
@@ -208,6 +210,13 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         if r.bound is not None and r.bound > (out.floor or 0):
             out.floor = r.bound
         stats["outcome"] = f"{model} {r.status.value}: lower bound {out.floor}"
+        if r.plan is not None and r.plan.xi is not None and r.plan.gamma is not None:
+            # not a proof, but a plan: if its rho has a decoy with its word, it is a sequence-opaque plan to start from
+            found = build_plan(instance, back(r.plan.rho), back(r.plan.xi), r.plan.gamma)
+            plan = _sequence_opaque(instance, found, solver, threads, min(budget, time.perf_counter() - t0 + WORD_CAP),
+                                    t0)
+            if plan is not None and _offer_seed(instance, out, plan, f"the {model}'s plan, with a decoy showing its word"):
+                stats["word_decoy_plan"] = {"J_rho": plan.J_rho, "period": plan.period}
     stats["time"] = round(time.perf_counter() - t0, 3)
     return False
 
@@ -218,6 +227,15 @@ def _keep_own_decoys(instance: Instance, out: SetRelaxation, collect: dict[str, 
     own = _best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
     if own is not None and (out.own_decoy is None or plan_key(instance, own) < plan_key(instance, out.own_decoy)):
         out.own_decoy = own
+        _offer_seed(instance, out, own, "a run that is its own decoy (rho = xi, found by the set model's station engine)")
+
+
+def _offer_seed(instance: Instance, out: SetRelaxation, plan: Plan, origin: str) -> bool:
+    """Keep ``plan`` (certified, sequence-opaque) as the lazy engine's first incumbent if it beats the one kept."""
+    if out.seed is not None and plan_key(instance, plan) >= plan_key(instance, out.seed):
+        return False
+    out.seed, out.seed_from = plan, origin
+    return True
 
 
 def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | None, cap: float,
