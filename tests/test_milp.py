@@ -266,3 +266,16 @@ def test_a_clock_lift_stops_once_it_outgrows_any_affordable_model(case_study: mo
     assert (capped.nodes, capped.edges) == (full.nodes, full.edges)
     with pytest.raises(limits.TimeLimitReached, match="clock lift"):
         lifted_loop_graph(prod, 8, max_edges=1)
+
+
+def test_no_solve_starts_in_the_last_second_of_a_limit() -> None:
+    """A model handed to HiGHS costs about a second before the solver reads its limit (milp_loop.RESERVE_SECONDS):
+    with less than min(1 s, 2 % of the limit) left, no build or re-solve starts."""
+    import time
+
+    from milp_opacity.solvers.milp_loop import out_of_time
+
+    now = time.perf_counter()
+    assert not out_of_time(now, None)
+    assert out_of_time(now - 59.5, 60.0) and not out_of_time(now - 58.0, 60.0)
+    assert out_of_time(now - 9.9, 10.0) and not out_of_time(now - 9.5, 10.0)  # 0.2 s reserve at 10 s

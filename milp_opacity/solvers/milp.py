@@ -52,7 +52,7 @@ from milp_opacity.product.product import build_product
 from milp_opacity.solvers.backends import BACKENDS, make_solver, unknown_backend
 from milp_opacity.solvers.milp_cuts import _apply_cut, _floor_cuts, _station_floor_cuts
 from milp_opacity.solvers.milp_engine import _Engine, _Search
-from milp_opacity.solvers.milp_loop import _cut_loop
+from milp_opacity.solvers.milp_loop import _cut_loop, out_of_time
 from milp_opacity.solvers.milp_oracle import _decoy_oracle
 from milp_opacity.solvers.milp_report import _report
 from milp_opacity.solvers.milp_sequence import _SequenceOracle
@@ -341,8 +341,7 @@ def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
     st = eng.st
     tasks = _level_tasks(eng, srch, plevel)
     for jmax in tasks:  # the decoy-only model may append rho's clock levels
-        left = None if eng.time_limit is None else eng.time_limit - (time.perf_counter() - eng.t_start)
-        if left is not None and left <= 0:
+        if out_of_time(eng.t_start, eng.time_limit):  # its build, transfer and solve would end past the limit
             srch.termination, srch.stop = Termination.TIME_LIMIT, True
             break
         built = _level_model(eng, plevel, jmax)

@@ -43,6 +43,21 @@ from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
 
+RESERVE_SECONDS = 1.0
+RESERVE_SHARE = 0.02
+"""No (re-)solve starts with less than ``min(RESERVE_SECONDS, RESERVE_SHARE · time limit)`` left: handing a model to
+HiGHS and back costs about a second before the solver reads its limit (measured: a 3,603-row master of
+``case_copies_seq`` 16 started with 0.02 s left returned at +1.0 s; a re-solve of ``case_chain_seq`` 64's master
+with well under a second left, at +2.4 s), so such a solve only ever ended past the limit."""
+
+
+def out_of_time(t_start: float, time_limit: float | None) -> bool:
+    """Whether too little of ``time_limit`` is left to start another solve (:data:`RESERVE_SECONDS`)."""
+    if time_limit is None:
+        return False
+    left = time_limit - (time.perf_counter() - t_start)
+    return left <= min(RESERVE_SECONDS, RESERVE_SHARE * time_limit)
+
 
 def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any, graphs: dict[str, LoopGraph],
               opt: Any, solver: str, st: _State, verbose: bool, t_start: float, time_limit: float | None,
@@ -63,9 +78,9 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
     while True:
         if st.iterations >= max_iterations:
             return "iterations", None
-        left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
-        if left is not None and left <= 0:
+        if out_of_time(t_start, time_limit):
             return "time_limit", None
+        left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
         out = _solve_once(opt, solver, model, st, verbose, left, split)
         if out.status == "infeasible":
             return "infeasible", None
