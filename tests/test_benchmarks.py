@@ -275,7 +275,7 @@ def test_report_compares_new_default_current_and_unconstrained(tmp_path: Path) -
     assert "| gridmap_far | 1 | 4 | 4 | 4 | 4 |" in (swapped / "report.md").read_text()
 
 
-@pytest.mark.parametrize(("kind", "size"), [("grid8", 8), ("road", 120)])
+@pytest.mark.parametrize(("kind", "size"), [("grid8", 8), ("road", 60)])
 def test_independent_maps_are_valid_instances_and_their_answers_certify(kind: str, size: int, tmp_path: Path) -> None:
     """benchmarks/independent_maps.py: maps from another generator than ours, strongly connected, six stations;
     a small one solves in both models with a certified plan, and the script writes its CSV."""

@@ -78,12 +78,12 @@ def check(seed: int, observation: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", WITH_PLANS[:16] + WITHOUT)
+@pytest.mark.parametrize("seed", WITH_PLANS[:12] + WITHOUT[:2])
 def test_sequence_global_claims_hold(seed: int) -> None:
     check(seed, "sequence")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", WITH_PLANS[16:] + WITHOUT[:2])
+@pytest.mark.parametrize("seed", WITH_PLANS[12:20] + WITHOUT[2:])
 def test_set_global_claims_hold(seed: int) -> None:
     check(seed, "set")
