@@ -218,13 +218,18 @@ def test_station_floor_cuts_are_counted_and_added_once_per_period_range() -> Non
     assert st.ep_cuts[:len(first)] == first and all(hi > 12 for _, _, hi in st.ep_cuts[len(first):])
 
 
-@pytest.mark.parametrize(("time_limit", "plain", "lift"), [(None, 15.0, 8.0), (60.0, 15.0, 15.0), (20.0, 5.0, 5.0)])
-def test_relaxation_stage_budgets(monkeypatch: pytest.MonkeyPatch, time_limit: float | None, plain: float,
-                                  lift: float) -> None:
-    """The plain stage may use min(CAP, ¼ of a limit) (a map's reduction alone takes seconds: 3 s left a road
-    network of 2,945 junctions without any answer); the lift gets what is left of min(15 s, ¼ of the limit)
-    since step 0 began, or ``LIFT_CAP`` of its own without a limit."""
+@pytest.mark.parametrize(("large", "time_limit", "plain", "lift"),
+                         [(False, None, 3.0, 8.0), (False, 60.0, 3.0, 15.0), (False, 8.0, 2.0, 2.0),
+                          (True, None, 15.0, 8.0), (True, 60.0, 15.0, 15.0), (True, 20.0, 5.0, 5.0)])
+def test_relaxation_stage_budgets(monkeypatch: pytest.MonkeyPatch, large: bool, time_limit: float | None,
+                                  plain: float, lift: float) -> None:
+    """The plain stage may use min(CAP, ¼ of a limit), or CAP_LARGE on maps of LARGE_STATES states or more (a map's
+    reduction alone takes seconds: 3 s left a road network of 2,945 junctions without any answer); the lift gets
+    what is left of min(15 s, ¼ of the limit) since step 0 began, or ``LIFT_CAP`` of its own without a limit."""
     from milp_opacity.solvers import sequence_floor
+
+    if large:
+        monkeypatch.setattr(sequence_floor, "LARGE_STATES", 4)  # the case study's 4 states
 
     budgets: list[float] = []
 

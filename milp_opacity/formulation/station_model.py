@@ -55,15 +55,22 @@ def loop_model_arcs(rl: RhoLoops, station: int, period: int) -> int:
     return total
 
 
-def build_loop_model(rl: RhoLoops, station: int, observed: int, period: int) -> tuple[pyo.ConcreteModel, LoopModelMap] | None:
-    """The model for loops entering at ``station`` (None if no valid end exists there)."""
-    mg, _ = rl.graphs[station]
+def loop_model_ends(rl: RhoLoops, station: int, observed: int,
+                    period: int) -> dict[int, tuple[LoopEnd, tuple[int, int, int]]]:
+    """The valid ends of loops of weight ``period`` entering at ``station`` (summary state -> end, cheapest row)."""
     ends: dict[int, tuple[LoopEnd, tuple[int, int, int]]] = {}
     for e in rl.ends:
         if e.station == station and period in e.weights:
             row = rl._row(e, observed)
             if row is not None:
                 ends[e.state] = (e, row)
+    return ends
+
+
+def build_loop_model(rl: RhoLoops, station: int, observed: int, period: int) -> tuple[pyo.ConcreteModel, LoopModelMap] | None:
+    """The model for loops entering at ``station`` (None if no valid end exists there)."""
+    mg, _ = rl.graphs[station]
+    ends = loop_model_ends(rl, station, observed, period)
     if not ends:
         return None
     start = mg.index[(station, (0, Relation.identity(rl.segs.sg.automaton.num_states)))]

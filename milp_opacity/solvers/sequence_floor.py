@@ -53,14 +53,17 @@ log = logging.getLogger("milp_opacity.milp")
 
 SHARE = 0.25
 """Share of a time limit the set relaxation may use (the lazy sequence engine gets the rest) ..."""
-CAP = 15.0
+CAP = 3.0
 """... and at most this many seconds (also without a time limit): it is a shortcut, the proof is elsewhere.
-The station engine proves most set instances in well under a second, and stops by itself where a level has
-infinitely many open candidate periods (``global_only``); on maps of thousands of junctions its reduction alone
-takes several seconds (a road network of 2,945 junctions: 9.7 s to the set optimum, which has a decoy with its
-word, so that is the sequence answer for every period; with 3 s, the cap until this was measured, the stage
-stopped in its decoy period sets and the lazy engine, on a 5,883-state product, ended at the time limit with no
-plan)."""
+The station engine proves most set instances in well under a second; one it cannot prove would otherwise keep
+deciding candidate periods one at a time (seeds 1017, 1025, 1035 of the 200-seed differential test use any
+budget they get: 3 s or 15 s, for nothing)."""
+CAP_LARGE = 15.0
+LARGE_STATES = 1_000
+"""On maps of at least ``LARGE_STATES`` states the stage may use ``CAP_LARGE`` instead: there the station
+reduction alone takes seconds (a road network of 2,945 junctions: 9.7 s to the set optimum, which has a decoy with
+its word, so that is the sequence answer for every period; with 3 s the stage stopped in its decoy period sets and
+the lazy engine, on a 5,883-state product, ended at the time limit with no plan)."""
 WORD_CAP = 3.0
 """Seconds a relaxation's optimum may spend looking for a decoy with its rho's word (within the stage's budget):
 on 20×20 maps that search took 9–37 s when it had no cap of its own."""
@@ -98,7 +101,8 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     """Solve the ``set`` version with the station engine, then its bigram lift, and keep what holds here."""
     t0 = time.perf_counter()
     out = SetRelaxation()
-    budget = CAP if time_limit is None else min(CAP, SHARE * time_limit)
+    cap = CAP_LARGE if instance.num_states >= LARGE_STATES else CAP
+    budget = cap if time_limit is None else min(cap, SHARE * time_limit)
     kw = dict(solver=solver, threads=threads, verbose=verbose, max_iterations=max_iterations,
               decode_budget=decode_budget)
     done = _stage(instance, out, None, budget, t0, **kw)

@@ -30,13 +30,21 @@ def cheapest_by_milp(run: _Run, rl: RhoLoops, e: int, p: int) -> Lasso | None:
     import pyomo.environ as pyo
 
     from milp_opacity.formulation import build_budget
-    from milp_opacity.formulation.station_model import build_loop_model, cut_support, loop_model_arcs, solution_walk
+    from milp_opacity.formulation.station_model import (
+        build_loop_model,
+        cut_support,
+        loop_model_arcs,
+        loop_model_ends,
+        solution_walk,
+    )
     from milp_opacity.solvers.backends import run_solver
 
     best: tuple[float, Lasso] | None = None
     t_end = time.perf_counter() + MILP_BUDGET
     complete = True
     for s in rl.graphs:
+        if not loop_model_ends(rl, s, e, p):
+            continue  # no loop of this weight enters here: no model
         if not _affordable(run, loop_model_arcs(rl, s, p), t_end):
             complete = False
             continue
