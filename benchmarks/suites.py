@@ -54,6 +54,13 @@ class Task:
     def solve_options(self) -> dict[str, Any]:
         """Keyword arguments for :func:`milp_opacity.solve` (the time limit included where the method takes one)."""
         opts: dict[str, Any] = dict(self.options)
+        if opts.get("max_loop_steps") == "fit":  # the known optimum's loop length (suites.FIT)
+            from milp_opacity.ts.families import known_optimum
+
+            known = known_optimum(self.family, self.size)
+            if known is None or "loop_states" not in known:
+                raise ValueError(f"max_loop_steps='fit' needs a known optimum's loop length; {self.family} has none")
+            opts["max_loop_steps"] = known["loop_states"]
         if self.method in ("milp", "enumeration", "reference"):
             opts.setdefault("time_limit", self.time_limit)
         if self.method == "milp":
@@ -198,12 +205,24 @@ def _maps(tl: float) -> list[Task]:
 
 
 SEQUENCE_SIZES: dict[str, tuple[int, ...]] = {f"{fam}_seq": ns for fam, ns in SCALING_SIZES.items()}
+SEQUENCE_SIZES["case_chain_seq"] = SCALING_SIZES["case_chain"] + (128, 256, 512, 1024, 2048, 4096)
+FIT = "fit"
+"""``max_loop_steps=FIT``: the reference's loop bound is the known optimum's loop length (``loop_states``), the least
+that lets it find the optimum: with its default of 8 it answers ``case_chain_seq`` "infeasible within bounds" at
+once at every size (no chain loop has 8 states), which says nothing about the instance."""
 
 
 def _sequence(tl: float) -> list[Task]:
-    """Issue 13's sweep: the scaling families in the sequence model, milp vs the bounded reference."""
+    """Issue 13's sweep: the scaling families in the sequence model, milp vs the bounded reference.
+
+    ``case_chain_seq`` also runs the reference with room for its known optimum's loop (:data:`FIT`)."""
     out = _sweep("sequence", SEQUENCE_SIZES, SCALING_SEEDS, [("milp", "highs"), ("reference", None)], tl, 2)
-    return [t for t in out if t.seed == 0 or t.family.removesuffix("_seq") not in SEEDLESS]
+    out = [t for t in out if t.seed == 0 or t.family.removesuffix("_seq") not in SEEDLESS]
+    fitted = [Task("sequence", "case_chain_seq", n, 0, "reference", None, tl, _opts(max_loop_steps=FIT), 2)
+              for n in SEQUENCE_SIZES["case_chain_seq"]]
+    at = {(t.family, t.size): i for i, t in reversed(list(enumerate(out)))}  # each instance's first task
+    place = {t.run_id: float(i) for i, t in enumerate(out)} | {t.run_id: at[t.family, t.size] + 0.5 for t in fitted}
+    return sorted(out + fitted, key=lambda t: place[t.run_id])
 
 
 SUITES: dict[str, Suite] = {

@@ -205,6 +205,12 @@ def test_sequence_suite_composition() -> None:
     assert {t.method for t in tasks} == {"milp", "reference"}
     assert {t.family for t in tasks} == {"grid_seq", "road_seq", "case_chain_seq", "case_copies_seq"}
     assert family(tasks[0].family, tasks[0].size, tasks[0].seed).observation == "sequence"
+    fitted = [t for t in tasks if t.method == "reference" and dict(t.options).get("max_loop_steps") == "fit"]
+    assert {t.family for t in fitted} == {"case_chain_seq"} and len({t.series for t in fitted}) == 1
+    for t in fitted:  # room for the known optimum's loop (5(k + 1) states), which the default 8 never gives
+        assert t.solve_options()["max_loop_steps"] == 5 * (t.size + 1)
+    with pytest.raises(ValueError, match="known optimum"):
+        Task("sequence", "grid_seq", 4, 0, "reference", options=(("max_loop_steps", "fit"),)).solve_options()
 
 
 def test_series_labels_and_groups() -> None:

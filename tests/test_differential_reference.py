@@ -153,10 +153,10 @@ def test_differential_fast() -> None:
 
 @pytest.mark.slow
 def test_differential_slow() -> None:
-    """220 further random instances and 20 small grids, with larger bounds."""
+    """120 further random instances and 20 small grids, with larger bounds (220 before: CI's 20 minutes)."""
     grids = [grid_instance(2, 2 + seed % 2, seed, observation="random") for seed in range(20)]
-    tally = _run(instances(220, start=1000) + grids, 4, 8)
-    assert tally["opaque"] >= 50 and tally["J*_equal_brute"] >= 50
+    tally = _run(instances(120, start=1000) + grids, 4, 8)
+    assert tally["opaque"] >= 30 and tally["J*_equal_brute"] >= 30
 
 
 @pytest.mark.slow

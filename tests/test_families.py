@@ -165,7 +165,11 @@ def test_sequence_versions_are_the_same_members(name: str) -> None:
     assert da == db
     if name != "random":
         assert family(f"{name}_seq", size, 1).to_dict() == b.to_dict()
-        assert known_optimum(f"{name}_seq", size) is None  # the set-model closed forms do not carry over
+        if name == "case_chain":  # the case study's sequence answer, stretched (docs/formulation.md step 0 (g))
+            assert known_optimum("case_chain_seq", size) == {"J_star": 4 * (size + 1), "J_rho": 8 * (size + 1),
+                                                             "period": 8 * (size + 1), "loop_states": 5 * (size + 1)}
+        else:
+            assert known_optimum(f"{name}_seq", size) is None  # the set-model closed forms do not carry over
 
 
 # ---------------------------------------------------------------------------------------------

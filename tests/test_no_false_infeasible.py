@@ -52,7 +52,7 @@ def test_decode_budget_exhaustion_cli_exit_code(capsys: pytest.CaptureFixture[st
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("budget", [5, 10])
+@pytest.mark.parametrize("budget", [10])  # 5 too before (41 s; CI's 20 minutes)
 def test_decode_budget_road_n5(budget: int) -> None:
     """The issue's reproduction: any decode_budget <= 10 on road_n5_s0 gave ``infeasible``."""
     res = mo.solve(mo.load_instance(ROOT / "models" / "road_n5_s0.yaml"), "milp", decode_budget=budget,

@@ -11,6 +11,8 @@ from __future__ import annotations
 import pytest
 
 import milp_opacity as mo
+from milp_opacity.reduce.letter_sync import SyncRefutation
+from milp_opacity.solvers import sequence_floor
 from milp_opacity.ts.families import family
 from milp_opacity.ts.generators import random_instance
 
@@ -73,9 +75,12 @@ def test_option_is_declared_and_refused_for_bad_values(case_study: mo.Instance) 
         mo.solve(case_study.with_options(observation="sequence"), set_relaxation="maybe")
 
 
-def test_own_decoy_run_is_the_fallback_plan_when_the_lazy_engine_has_none(case_study: mo.Instance) -> None:
+def test_own_decoy_run_is_the_fallback_plan_when_the_lazy_engine_has_none(case_study: mo.Instance,
+                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
     """A run that is its own decoy shows its own word: the set engine's single-visit decoys are sequence-opaque
-    plans. With the lazy engine stopped by its budget (no plan), the answer is one of them, certified, feasible."""
+    plans. With the lazy engine stopped by its budget (no plan), the answer is one of them, certified, feasible.
+    (The letter-synchronised pairs, which settle the case study, are switched off here.)"""
+    monkeypatch.setattr(sequence_floor, "refute_level", lambda inst, level, **kw: SyncRefutation(level=level))
     inst = case_study.with_options(observation="sequence")
     r = mo.solve(inst, method="milp", decode_budget=1)
     assert r.status is mo.Status.FEASIBLE and r.plan is not None and "its own decoy" in r.message
@@ -90,7 +95,7 @@ def test_a_seed_outside_the_users_bound_is_not_used(case_study: mo.Instance) -> 
     inst = case_study.with_options(observation="sequence")
     own = mo.solve(inst, method="milp", decode_budget=1).plan
     assert own is not None and own.period == 8
-    r = mo.solve(inst, method="milp", max_period=7)  # the own-decoy run (P = 8) lies outside
+    r = mo.solve(inst, method="milp", max_period=7)  # the own-decoy run (P = 8), the optimum, lies outside
     assert "seed" not in r.stats and (r.plan is None or r.plan.period <= 7)
     assert r.status is mo.Status.INFEASIBLE_WITHIN_BOUNDS and r.bounds == {"max_period": 7}
 

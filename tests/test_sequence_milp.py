@@ -71,9 +71,21 @@ def letter_order_instance() -> mo.Instance:
         decoys=["recharge"], observation="sequence", name="letter_order")
 
 
-def test_case_study_sequence_answer(case_study: mo.Instance) -> None:
+def test_case_study_sequence_answer_holds_for_every_period(case_study: mo.Instance) -> None:
+    """The case study's sequence answer (docs/semantics.md), global: J_rho <= 7 refuted for every period."""
     inst = case_study.with_options(observation="sequence")
     r = mo.solve(inst, method="milp")
+    assert r.status == mo.Status.OPTIMAL and r.bounds == {} and r.bound == 8 and r.scope == "global"
+    assert r.certificate is not None and r.certificate.ok
+    p = r.plan
+    assert p is not None and (p.J_rho, p.period, p.gamma, p.k) == (8, 8, "recharge", 1) and p.rho == p.xi
+    assert r.J_star == 4 and r.price_of_opacity == 2
+    assert r.stats["set_relaxation"]["letter_sync"]["refuted"] and "for any period" in r.message
+
+
+def test_case_study_sequence_answer_of_the_lazy_engine(case_study: mo.Instance) -> None:
+    inst = case_study.with_options(observation="sequence")
+    r = mo.solve(inst, method="milp", set_relaxation=False)
     # J = 8 > J* = 4: optimal among the periods searched (the default max_period), certified
     assert r.status == mo.Status.OPTIMAL_WITHIN_BOUNDS and r.bounds == {"max_period": 14}
     assert r.certificate is not None and r.certificate.ok
@@ -173,8 +185,8 @@ def test_letter_order_alone_separates_the_models() -> None:
 
 def test_a_budget_stop_is_never_infeasible(case_study: mo.Instance) -> None:
     inst = case_study.with_options(observation="sequence")
-    for budget in (1, 6):
-        r = mo.solve(inst, method="milp", decode_budget=budget)
+    for budget in (1, 6):  # the lazy engine alone (the relaxation settles the case study for every period)
+        r = mo.solve(inst, method="milp", decode_budget=budget, set_relaxation=False)
         assert r.status in (mo.Status.FEASIBLE, mo.Status.UNKNOWN), (budget, r.status)
         assert r.termination == mo.Termination.BUDGET_LIMIT and r.stats["undecided_cuts"] > 0
         assert "decode_budget" in r.message

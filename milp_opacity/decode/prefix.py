@@ -20,7 +20,7 @@ from milp_opacity.formulation.prefix_table import prefix_table
 from milp_opacity.product.product import Product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import ObsWord
-from milp_opacity.synthesizer.word import WordTracker, loop_future
+from milp_opacity.synthesizer.word import LoopFutures, WordTracker
 
 
 def _accepting_from(prod: Product, start: int, loop: Sequence[str]) -> bool:
@@ -132,7 +132,7 @@ def cheapest_prefix_for_word(prod: Product, loop: Sequence[str], word: ObsWord) 
     rotations: dict[str, list[int]] = {}
     for r in range(n):
         rotations.setdefault(loop[r], []).append(r)
-    futures = [loop_future(letters, r) for r in range(n)]
+    futures = LoopFutures(letters)
     ok_cache: dict[tuple[int, int], bool] = {}
     tie = itertools.count()
     heap: list[tuple[int, int, int, int, tuple[int, int] | None]] = []
@@ -147,7 +147,7 @@ def cheapest_prefix_for_word(prod: Product, loop: Sequence[str], word: ObsWord) 
         parent[(v, t)] = par
         fut = tracker.future(t)
         for r in rotations.get(prod.ts_state(v), []) if fut is not None else []:
-            if futures[r] != fut:
+            if futures.at(r) != fut:
                 continue
             key = (v, r)
             if key not in ok_cache:

@@ -142,9 +142,10 @@ def solve_milp(
 
             got = relax(instance, solver=solver, time_limit=time_limit, threads=threads, verbose=verbose,
                         max_iterations=max_iterations, decode_budget=decode_budget)
-            if got.result is not None:
+            if got.result is not None and (max_period is None or got.result.plan is None
+                                           or got.result.plan.period <= max_period):
                 got.result.wall_time = time.perf_counter() - t_start
-                return got.result
+                return got.result  # (an optimum past the user's max_period is not the answer within it)
             floor, relaxation, seed, seed_from = got.floor, got.stats, got.seed, got.seed_from
             station_oracle, key_floor = got.decoy_oracle, got.key_floor
     if formulation == "stations":

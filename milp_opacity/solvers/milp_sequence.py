@@ -57,10 +57,10 @@ from milp_opacity.synthesizer.word import (
     FreeTracker,
     Letter,
     LoopClassTracker,
+    LoopFutures,
     WordProduct,
     conjugacy_class,
     decoy_base,
-    loop_future,
     plan_word_product,
     word_product,
 )
@@ -146,12 +146,16 @@ class _SequenceOracle:
     def _add_ordering(self, classes: dict[tuple[Letter, ...], _Class], loop: list[str],
                       entries_of: Callable[[int, list[str]], list[int]]) -> None:
         """File one ordering (a TS loop) under its loop word's class, with its entries and their phases."""
-        letters = [self.inst.observed(q) for q in loop]
-        least, _ = conjugacy_class(loop_future(letters, 0))  # every entry of one ordering: one class
+        futures = LoopFutures([self.inst.observed(q) for q in loop])
+        least, _ = conjugacy_class(futures.at(0))  # every entry of one ordering: one class
         entries, loops = classes.setdefault(least, ({}, []))
         loops.append(loop)
+        phases: dict[tuple[Letter, ...], int] = {}  # one per letter position, not per state of the loop
         for i in range(len(loop)):
-            phase = conjugacy_class(loop_future(letters, i))[1]
+            word = futures.at(i)
+            phase = phases.get(word)
+            if phase is None:
+                phase = phases[word] = conjugacy_class(word)[1]
             for v in entries_of(i, loop):
                 entries.setdefault(v, set()).add(phase)
 

@@ -17,6 +17,10 @@ word), the same is asked of the *bigram* ``set`` model (``reduce/letter_history.
 that also sees which letter pairs recur in the word, still a relaxation and stronger; its global
 answers are used the same way (docs/formulation.md step 0 (e)).
 
+Where a sequence-opaque plan is known (``seed``) above the floor, the letter-synchronised pairs
+(``reduce/letter_sync.py``) may refute every ``J_rho`` below it for every period (docs/formulation.md
+step 0 (g)); a plan whose ``J`` then equals the floor and whose period equals its ``J`` is the optimum.
+
 Only global facts are used; nothing here is a heuristic.  The lazy sequence engine then runs
 with the lower bound (or does not run, when the answer is already proven).
 """
@@ -37,10 +41,11 @@ from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import build_product
 from milp_opacity.reduce.letter_history import HistoryLift, lift_history, project
+from milp_opacity.reduce.letter_sync import refute_level
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_word
 from milp_opacity.solvers.backends import make_solver
-from milp_opacity.solvers.decoy_search import single_visit_decoy
+from milp_opacity.solvers.decoy_search import BitsetTooLarge, single_visit_decoy
 from milp_opacity.solvers.milp_oracle import decoy_at_period
 from milp_opacity.solvers.milp_state import _State
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
@@ -80,6 +85,9 @@ until, and at most ``SHARE`` of the limit: the lift settles most maps it can set
 solve on the machine), so a solve given a minute gives it room."""
 LIFT_MAX_STATES = 100_000
 """The bigram lift is not built above this many states (it multiplies states by the letters seen before them)."""
+SYNC_CAP = 3.0
+"""Seconds the letter-synchronised check may take (it is linear in the map where it applies: 0.05 s on
+``case_chain_seq`` 650, 3,904 states; where rho's walks are not fixed by their words it gives up early)."""
 
 
 @dataclass
@@ -94,6 +102,7 @@ class SetRelaxation:
     seed_from: str = ""  # where ``seed`` came from, for the result's message
     key_floor: tuple[int, int] | None = None  # a global lower bound on (J_rho, P) of every sequence-opaque plan
     decoy_oracle: DecoyOracle | None = None  # the plain stage's station decoy oracle: exact set-model (E, P) answers
+    j_star: float | None = None  # the unconstrained optimum (the set stage's)
 
 
 def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None, threads: int | None,
@@ -107,6 +116,8 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
               decode_budget=decode_budget)
     done = _stage(instance, out, None, budget, t0, **kw)
     out.stats.update(out.stats.pop("stage", {}))
+    if not done and out.seed is not None:  # cheap, and settles what the lift cannot (the case study: J = 8)
+        done = _letter_sync(instance, out, solver, time_limit, t0)
     if not done and out.stats.get("set_status") == Status.OPTIMAL.value:
         used = time.perf_counter() - t0
         budget2 = LIFT_CAP if time_limit is None else min(LIFT_CAP_LIMITED, SHARE * time_limit) - used
@@ -119,6 +130,8 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
             out.stats["bigrams"] = out.stats.pop("stage", {})
             if out.result is None and "outcome" in out.stats["bigrams"]:
                 out.stats["outcome"] = out.stats["bigrams"]["outcome"]
+    if out.result is None and out.seed is not None and out.stats.get("letter_sync", {}).get("seed") != _key(out.seed):
+        _letter_sync(instance, out, solver, time_limit, t0)  # the lift found a better seed
     if out.own_decoy is not None:
         out.stats["own_decoy"] = {"J_rho": out.own_decoy.J_rho, "period": out.own_decoy.period}
     out.stats["time"] = round(time.perf_counter() - t0, 3)
@@ -170,6 +183,7 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
     if lift is None and isinstance(collect.get("oracle"), DecoyOracle):
         out.decoy_oracle = collect["oracle"]
         out.decoy_oracle.exact = None  # its exact model's deadline was this stage's; the lazy engine has its own
+    out.j_star = r.J_star if out.j_star is None else out.j_star
     stats.update(set_status=r.status.value, set_J_rho=r.objective, set_period=r.plan.period if r.plan else None)
     _keep_own_decoys(instance, out, collect, back)
     if r.status is Status.INFEASIBLE:  # global: no decoy at all, whatever the intruder sees
@@ -225,6 +239,49 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
     return False
 
 
+def _key(plan: Plan) -> list[int]:
+    return [int(plan.J_rho), int(plan.period)]
+
+
+def _letter_sync(instance: Instance, out: SetRelaxation, solver: str, time_limit: float | None, t0: float) -> bool:
+    """Refute ``J_rho < J_seed`` for every period with the letter-synchronised pairs; True if that settles the answer."""
+    seed = out.seed
+    assert seed is not None
+    level = int(seed.J_rho) - 1
+    if out.floor is not None and out.floor > level:  # the seed's J is the floor already
+        return False
+    # its own cap, not the stage's share: it is cheap where it applies and gives up early where it does not
+    budget = SYNC_CAP if time_limit is None else min(SYNC_CAP, max(0.0, 0.9 * time_limit - (time.perf_counter() - t0)))
+    try:
+        with limits.active(limits.Deadline.after(budget)):
+            got = refute_level(instance, level)
+    except TimeLimitReached:
+        out.stats["letter_sync"] = {"level": level, "seed": _key(seed),
+                                    "outcome": f"stopped by its budget ({budget:.1f} s)"}
+        return False
+    out.stats["letter_sync"] = dict(got.summary(), seed=_key(seed))
+    if not got.refuted:
+        return False
+    j = int(seed.J_rho)
+    out.floor = j
+    out.key_floor = (j, j) if out.key_floor is None else max(out.key_floor, (j, j))  # P >= J_rho always
+    out.stats["outcome"] = f"global lower bound J_rho ≥ {j} (letter-synchronised pairs: {got.reason})"
+    if seed.period != j:  # the lazy engine proves the period, with this floor
+        return False
+    res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=solver,
+                 J_star=out.j_star, plan=seed, objective=seed.J_rho, bound=seed.J_rho, gap=0.0)
+    res.message = (f"{got.reason} (letter-synchronised pairs, docs/formulation.md step 0 (g)); this plan ({out.seed_from}) "
+                   f"has J_rho = {j} and period {j}, the least period a run with that J_rho can have: it is the "
+                   "sequence optimum for every period")
+    res.stats["tie_breaks"] = {
+        "J_rho": "proven", "period": "proven",
+        "prefix_cost": "proven" if seed.prefix_cost == 0 else
+        "the plan's own prefix; a cheaper prefix showing the same word may exist: not proven minimal (docs/semantics.md)"}
+    out.result = res
+    out.stats["outcome"] = f"sequence optimum = the seed, J_rho = P = {j} (letter-synchronised pairs)"
+    return True
+
+
 def _keep_own_decoys(instance: Instance, out: SetRelaxation, collect: dict[str, Any],
                      back: Callable[[Lasso], Lasso]) -> None:
     """The stage's runs that are their own decoys, mapped back and certified here; the best one overall is kept."""
@@ -261,6 +318,9 @@ def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | Non
         with limits.active(limits.Deadline.after(max(0.0, cap - (time.perf_counter() - t0)))):
             return _word_decoy(inst, plan, solver, threads, cap, t0)
     except TimeLimitReached:  # the cap (or the solve's own limit): no shortcut, the lazy engine decides
+        return None
+    except (BitsetTooLarge, PeriodSetTooLarge) as exc:  # rho's word product too large for the exact decoy search
+        log.info("no word decoy search for the relaxation's plan: %s", exc)
         return None
 
 

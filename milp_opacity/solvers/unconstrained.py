@@ -158,8 +158,12 @@ def _cheapest_run_with_loop(prod: Product, pre_dist: dict[int, int], pre_par: di
         node = next(iter(comp))
         if (len(comp) > 1 or g.has_edge(node, node)) and any(b in aut.accepting for b, _ in comp):
             good |= comp
-    for node in list(good):
-        good |= nx.ancestors(g, node)
+    todo = list(good)  # everything that reaches a good node is good: one backward search from all of them
+    while todo:
+        for pred in g.predecessors(todo.pop()):
+            if pred not in good:
+                good.add(pred)
+                todo.append(pred)
     targets = [(pre_dist[prod.index[(z[j], b)]], j, prod.index[(z[j], b)]) for b, j in good
                if (z[j], b) in prod.index and prod.index[(z[j], b)] in pre_dist]
     if not targets:

@@ -24,6 +24,7 @@ primitive loop word, so the tracker is back where it was after every round.
 
 from __future__ import annotations
 
+import bisect
 from collections import deque
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
@@ -116,6 +117,32 @@ def loop_future(letters: Sequence[Letter], entry: int) -> tuple[Letter, ...]:
     seq = [letters[(entry + 1 + j) % n] for j in range(n)]
     seq = [x for x in seq if x]
     return tuple(seq[:primitive_root_length(seq)]) if seq else ()
+
+
+class LoopFutures:
+    """:func:`loop_future` for every entry of one loop, each in time proportional to the word (not the loop).
+
+    Entries between two letter positions read the same word, so it is computed once per letter position
+    (the next one after the entry), when first asked: a loop of 20,000 states with 5 letters costs 5 words,
+    not 20,000 scans of the loop."""
+
+    def __init__(self, letters: Sequence[Letter]) -> None:
+        self.n = len(letters)
+        self.pos = [i for i, x in enumerate(letters) if x]
+        self.seq = [letters[i] for i in self.pos]
+        self.root = primitive_root_length(self.seq) if self.seq else 0
+        self._memo: dict[int, tuple[Letter, ...]] = {}
+
+    def at(self, entry: int) -> tuple[Letter, ...]:
+        if not self.seq:
+            return ()
+        i = bisect.bisect_right(self.pos, entry % self.n)  # the first letter position after the entry, cyclically
+        i %= len(self.pos)
+        got = self._memo.get(i)
+        if got is None:
+            rot = self.seq[i:] + self.seq[:i]
+            got = self._memo[i] = tuple(rot[:self.root])
+        return got
 
 
 def conjugacy_class(word: tuple[Letter, ...]) -> tuple[tuple[Letter, ...], int]:
