@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -87,20 +88,43 @@ def test_cbc_time_limit_on_road_n64() -> None:
 
 
 def _interrupted_run(args: list[str], delay: float, tmp: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, TMPDIR=str(tmp))
-    proc = subprocess.Popen([sys.executable, "-m", "milp_opacity.cli", "solve", *args, "-q"], env=env,
+    """Run the CLI and send Ctrl-C ``delay`` seconds after its search first reports progress (on stderr).
+
+    A fixed delay from the start raced the imports: with a cold disk cache they took 10 s here (2.4 s of CPU),
+    and an interrupt there has no solve to stop (CI rehearsal at ``befbf50``: no result printed, three failures)."""
+    env = dict(os.environ, TMPDIR=str(tmp), PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "milp_opacity.cli", "solve", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                             # a shell's background job inherits SIGINT ignored: give the child a terminal's default
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    err: list[str] = []
+    searching = threading.Event()
+
+    def read_stderr() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            err.append(line)
+            if line.startswith("progress:"):
+                searching.set()
+        searching.set()  # it ended: no progress will come
+
+    out: list[str] = []
+    readers = [threading.Thread(target=read_stderr, daemon=True),
+               threading.Thread(target=lambda: out.append(proc.stdout.read() if proc.stdout else ""), daemon=True)]
+    for r in readers:
+        r.start()
+    searching.wait(timeout=120)
     time.sleep(delay)
     os.killpg(proc.pid, signal.SIGINT)  # the whole group, as a terminal's Ctrl-C (the backend process too)
     try:
-        out, err = proc.communicate(timeout=60)
+        proc.wait(timeout=60)
     except subprocess.TimeoutExpired:  # the interrupt was lost: fail, and leave no solver running behind
         os.killpg(proc.pid, signal.SIGKILL)
-        out, err = proc.communicate()
-        pytest.fail(f"SIGINT lost: still running 60 s after it; stderr: {err[-1500:]}")
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+        proc.wait()
+        pytest.fail("SIGINT lost: still running 60 s after it; stderr: " + "".join(err)[-1500:])
+    for r in readers:
+        r.join(timeout=10)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, "".join(out), "".join(err))
 
 
 @pytest.mark.parametrize("solver", ["highs", pytest.param("cbc", marks=[
@@ -110,7 +134,7 @@ def _interrupted_run(args: list[str], delay: float, tmp: Path) -> subprocess.Com
 def test_sigint_is_one_clean_path(solver: str, tmp_path: Path) -> None:
     """Before: HiGHS runs reported "stopped (error)" (3/8), CBC/GLPK left Pyomo temporary files behind."""
     # the monolithic formulation on road_n64 runs for minutes: the interrupt lands in the backend
-    run = _interrupted_run([ROAD64, "--solver", solver, "--option", "formulation=monolithic"], 3.0, tmp_path)
+    run = _interrupted_run([ROAD64, "--solver", solver, "--option", "formulation=monolithic"], 1.5, tmp_path)
     assert run.returncode == 130, (run.returncode, run.stderr[-1500:])
     assert "Traceback" not in run.stderr and run.stderr.strip().splitlines()[-1].startswith("milp-opacity: interrupted")
     assert "stopped: interrupted" in run.stdout

@@ -108,3 +108,16 @@ def test_refutations_never_meet_a_reference_plan() -> None:
             assert not (got.refuted and level >= j), (name, level, j, got.reason)
             refuted_below += got.refuted
     assert checked >= 300 and refuted_below >= 50, (checked, refuted_below)
+
+
+def test_a_lazy_plan_above_its_bound_is_settled_after_the_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without the step before the search (switched off here), the lazy engine ends with J = 8 within a period
+    bound; the same test after it makes that answer global (sequence_floor.letter_sync_after)."""
+    from milp_opacity.solvers import sequence_floor
+
+    monkeypatch.setattr(sequence_floor, "_letter_sync", lambda *a, **kw: False)
+    inst = case_study_instance(observation="sequence")
+    r = mo.solve(inst, method="milp", price_of_opacity=False)
+    assert r.status is mo.Status.OPTIMAL and r.bounds == {} and r.bound == 8 and r.certificate.ok
+    assert (r.plan.J_rho, r.plan.period) == (8, 8) and r.stats["letter_sync"]["refuted"]
+    assert "for every period" in r.message

@@ -196,6 +196,10 @@ def solve_milp(
     if seed is not None and result.plan is not None and (result.plan.J_rho, result.plan.period) == (
             seed.J_rho, seed.period):
         result.message = f"plan: {seed_from}" + ("; " + result.message if result.message else "")
+    if set_relaxation and instance.observation == "sequence":
+        from milp_opacity.solvers.sequence_floor import letter_sync_after
+
+        letter_sync_after(instance, result, t_start, time_limit)
     if fallback:
         result.message = fallback + ("; " + result.message if result.message else "")
     return result

@@ -365,3 +365,38 @@ def _best_own_decoy(inst: Instance, own: list[tuple[Lasso, str | None]]) -> Plan
 def _certified(inst: Instance, rho: Lasso, xi: Lasso, gamma: str) -> Plan | None:
     p = build_plan(inst, rho, xi, gamma)
     return p if certify(inst, p).ok else None
+
+
+def letter_sync_after(instance: Instance, result: Result, t_start: float, time_limit: float | None) -> None:
+    """A lazy plan above its lower bound: refute every lower J_rho for every period (step 0 (g)), if that applies."""
+    plan = result.plan
+    if plan is None or result.bound is None or result.bound >= plan.J_rho or (
+            result.status is Status.OPTIMAL and not result.bounds):
+        return
+    left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
+    budget = SYNC_CAP if left is None else min(SYNC_CAP, left)
+    if budget <= 0:
+        return
+    try:
+        with limits.active(limits.Deadline.after(budget)):
+            got = refute_level(instance, int(plan.J_rho) - 1)
+    except TimeLimitReached:
+        return
+    result.stats["letter_sync"] = got.summary()
+    if not got.refuted:
+        return
+    result.bound, result.gap = plan.J_rho, 0.0
+    if plan.period == plan.J_rho:  # P >= J_rho always: no plan with this J has a shorter period
+        result.status, result.bounds = Status.OPTIMAL, {}
+        tie = dict(result.stats.get("tie_breaks") or {})
+        tie.update(J_rho="proven", period="proven")
+        tie.setdefault("prefix_cost", "proven" if plan.prefix_cost == 0 else
+                       "cheapest prefix for the loop found: not proven minimal (docs/semantics.md)")
+        result.stats["tie_breaks"] = tie
+        result.message = (f"{got.reason}, and this plan has P = J_rho = {plan.J_rho}: the optimum for every period "
+                          "(letter-synchronised pairs, docs/formulation.md step 0 (g))"
+                          + ("; the search: " + result.message if result.message else ""))
+    else:
+        result.message += (("; " if result.message else "") + f"J_rho = {plan.J_rho} is optimal for every period "
+                           f"({got.reason}: letter-synchronised pairs, docs/formulation.md step 0 (g)); the period "
+                           "is proven only as stated")
