@@ -77,7 +77,10 @@ def test_the_check_is_needed(monkeypatch: pytest.MonkeyPatch, seed: int, rich: b
     assert ref.plan is not None
     level = int(ref.plan.J_rho)  # the reference's plan has J_rho = level: refuting it would be wrong
     got = refute_level(inst, level)
-    assert not got.refuted and not got.applicable and why in got.reason
+    assert not got.refuted and not got.applicable  # (by the early exit at a π state, or the full check)
+    monkeypatch.setattr(letter_sync, "EARLY_EXIT", False)
+    got = refute_level(inst, level)
+    assert not got.refuted and not got.applicable and why in got.reason  # the full check
     monkeypatch.setattr(letter_sync, "_deterministic_parts", _unchecked)
     assert refute_level(inst, level).refuted  # the argument alone would claim it
 

@@ -44,6 +44,9 @@ equal-weight roads make rho's walks ambiguous anyway, and the check would not ap
 MAX_NODES = 200_000
 """States of rho's side (letter state, time since π) or of the joint graph before the check gives up."""
 
+EARLY_EXIT = True
+"""Give up at a π state's first second way to show a letter (before the whole graph is built); off only in tests."""
+
 Node = tuple[str, int]  # rho's side: (letter state, time since the last π)
 
 
@@ -149,20 +152,28 @@ class _RhoSide:
         self.work = 0
         self._memo: dict[str, dict[str, dict[int, int]]] = {}
 
-    def stretches(self, s: str) -> dict[str, dict[int, int]]:
-        """Letter state t -> weight -> number of TS walks (1 or 2 = "two or more") from s to t, inner states blank."""
+    def stretches(self, s: str, root: bool = False) -> dict[str, dict[int, int]]:
+        """Letter state t -> weight -> number of TS walks (1 or 2 = "two or more") from s to t, inner states blank.
+
+        ``root`` (s is a π state, met at time 0): give up at the first second way to show a letter.  That is
+        where maps fail the check (equal-weight roads, two stations of a kind), and finding it after the whole
+        graph cost seconds; giving up early only ever claims less."""
         got = self._memo.get(s)
         if got is not None:
             return got
         out: dict[str, dict[int, int]] = defaultdict(dict)
         layers: dict[int, dict[str, int]] = {}
         heap: list[int] = []
+        shown: dict[frozenset[str], str] = {}
 
         def push(u: str, w: int, k: int) -> None:
             if w > self.level:
                 return
             if self.letter[u]:
                 out[u][w] = min(2, out[u].get(w, 0) + k)
+                if root and (out[u][w] > 1 or len(out[u]) > 1 or shown.setdefault(self.letter[u], u) != u):
+                    raise _GiveUp(f"rho's word may not fix its walk: from {s} (a π state) two walks show "
+                                  f"{sorted(self.letter[u])} next (checked before the whole graph is built)")
                 return
             layer = layers.get(w)
             if layer is None:
@@ -196,7 +207,7 @@ class _RhoSide:
         while todo:
             x = todo.pop()
             s, c = x
-            for t, ws in self.stretches(s).items():
+            for t, ws in self.stretches(s, root=EARLY_EXIT and c == 0 and is_pi[s]).items():
                 for w, k in ws.items():
                     if c + w > self.level:
                         continue
