@@ -118,9 +118,8 @@ def _check(inst: Instance, level: int, dl: limits.Deadline, out: SyncRefutation)
             for t2, b in light.items():
                 if letter[t2] == letter[y[0]]:
                     _add(joint, u, (y, t2), a - b)
-            for t2, b in dark.items():
+            for t2, b in dark.items():  # its arc is there already, as heavy (light[t2] <= b)
                 if letter[t2] == letter[y[0]]:
-                    _add(joint, u, (y, t2), a - b)
                     flagged.append((u, (y, t2), a - b))
         if joint.number_of_nodes() > MAX_NODES:
             raise _GiveUp(f"the side-by-side graph exceeds {MAX_NODES} states")
@@ -134,6 +133,11 @@ def _check(inst: Instance, level: int, dl: limits.Deadline, out: SyncRefutation)
                       f"sequence-opaque plan has J_rho ≤ {level}, for any period")
     else:
         out.reason = f"not refuted: {witness}"
+
+
+def _parts(g: nx.DiGraph) -> dict[Any, int]:
+    """Node -> index of its strongly connected part."""
+    return {x: i for i, comp in enumerate(nx.strongly_connected_components(g)) for x in comp}
 
 
 def _add(g: nx.DiGraph, u: Any, v: Any, w: int) -> None:
@@ -227,10 +231,7 @@ def _deterministic_parts(arcs: list[tuple[Node, Node, int, int]], nodes: set[Nod
     g = nx.DiGraph()
     g.add_nodes_from(nodes)
     g.add_edges_from((x, y) for x, y, _, _ in arcs)
-    part: dict[Node, int] = {}
-    for i, comp in enumerate(nx.strongly_connected_components(g)):
-        for x in comp:
-            part[x] = i
+    part = _parts(g)
     inner = [(x, y, w, k) for x, y, w, k in arcs if part[x] == part[y]]
     ways: dict[tuple[Node, frozenset[str]], int] = defaultdict(int)
     for x, y, _, k in inner:
@@ -301,10 +302,7 @@ def _nonnegative_decoy_cycle(g: nx.DiGraph, flagged: list[tuple[Any, Any, int]],
     """A description of a closed walk through a flagged arc of weight ≥ 0, or None if there is none."""
     if not flagged:
         return None
-    part: dict[Any, int] = {}
-    for i, comp in enumerate(nx.strongly_connected_components(g)):
-        for x in comp:
-            part[x] = i
+    part = _parts(g)
     live = [(u, v, w) for u, v, w in flagged if part[u] == part[v]]
     if not live:
         return None
@@ -320,10 +318,7 @@ def _nonnegative_decoy_cycle(g: nx.DiGraph, flagged: list[tuple[Any, Any, int]],
     for u, v, d in g.edges(data=True):
         if part[u] == part[v] and u in pot and pot[v] - pot[u] == d["w"]:
             tight.add_edge(u, v)
-    tpart: dict[Any, int] = {}
-    for i, comp in enumerate(nx.strongly_connected_components(tight)):
-        for x in comp:
-            tpart[x] = i
+    tpart = _parts(tight)
     for u, v, w in live:
         if pot[v] - pot[u] == w and u in tpart and v in tpart and tpart[u] == tpart[v]:
             return "a side-by-side cycle with equal weights in which the decoy meets γ exists"

@@ -41,7 +41,7 @@ from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import build_product
 from milp_opacity.reduce.letter_history import HistoryLift, lift_history, project
-from milp_opacity.reduce.letter_sync import refute_level
+from milp_opacity.reduce.letter_sync import SyncRefutation, refute_level
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_word
 from milp_opacity.solvers.backends import make_solver
@@ -252,10 +252,8 @@ def _letter_sync(instance: Instance, out: SetRelaxation, solver: str, time_limit
         return False
     # its own cap, not the stage's share: it is cheap where it applies and gives up early where it does not
     budget = SYNC_CAP if time_limit is None else min(SYNC_CAP, max(0.0, 0.9 * time_limit - (time.perf_counter() - t0)))
-    try:
-        with limits.active(limits.Deadline.after(budget)):
-            got = refute_level(instance, level)
-    except TimeLimitReached:
+    got = _refute(instance, level, budget)
+    if got is None:
         out.stats["letter_sync"] = {"level": level, "seed": _key(seed),
                                     "outcome": f"stopped by its budget ({budget:.1f} s)"}
         return False
@@ -273,13 +271,25 @@ def _letter_sync(instance: Instance, out: SetRelaxation, solver: str, time_limit
     res.message = (f"{got.reason} (letter-synchronised pairs, docs/formulation.md step 0 (g)); this plan ({out.seed_from}) "
                    f"has J_rho = {j} and period {j}, the least period a run with that J_rho can have: it is the "
                    "sequence optimum for every period")
-    res.stats["tie_breaks"] = {
-        "J_rho": "proven", "period": "proven",
-        "prefix_cost": "proven" if seed.prefix_cost == 0 else
-        "the plan's own prefix; a cheaper prefix showing the same word may exist: not proven minimal (docs/semantics.md)"}
+    res.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": _prefix_claim(
+        seed, "the plan's own prefix; a cheaper prefix showing the same word may exist")}
     out.result = res
     out.stats["outcome"] = f"sequence optimum = the seed, J_rho = P = {j} (letter-synchronised pairs)"
     return True
+
+
+def _refute(instance: Instance, level: int, budget: float) -> SyncRefutation | None:
+    """:func:`refute_level` within ``budget`` seconds; None if they ran out."""
+    try:
+        with limits.active(limits.Deadline.after(budget)):
+            return refute_level(instance, level)
+    except TimeLimitReached:
+        return None
+
+
+def _prefix_claim(plan: Plan, found: str) -> str:
+    """The prefix-cost tie-break of a plan proven by J and P alone: proven only when the prefix costs nothing."""
+    return "proven" if plan.prefix_cost == 0 else f"{found}: not proven minimal (docs/semantics.md)"
 
 
 def _keep_own_decoys(instance: Instance, out: SetRelaxation, collect: dict[str, Any],
@@ -375,12 +385,8 @@ def letter_sync_after(instance: Instance, result: Result, t_start: float, time_l
         return
     left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
     budget = SYNC_CAP if left is None else min(SYNC_CAP, left)
-    if budget <= 0:
-        return
-    try:
-        with limits.active(limits.Deadline.after(budget)):
-            got = refute_level(instance, int(plan.J_rho) - 1)
-    except TimeLimitReached:
+    got = _refute(instance, int(plan.J_rho) - 1, budget) if budget > 0 else None
+    if got is None:
         return
     result.stats["letter_sync"] = got.summary()
     if not got.refuted:
@@ -390,8 +396,7 @@ def letter_sync_after(instance: Instance, result: Result, t_start: float, time_l
         result.status, result.bounds = Status.OPTIMAL, {}
         tie = dict(result.stats.get("tie_breaks") or {})
         tie.update(J_rho="proven", period="proven")
-        tie.setdefault("prefix_cost", "proven" if plan.prefix_cost == 0 else
-                       "cheapest prefix for the loop found: not proven minimal (docs/semantics.md)")
+        tie.setdefault("prefix_cost", _prefix_claim(plan, "cheapest prefix for the loop found"))
         result.stats["tie_breaks"] = tie
         result.message = (f"{got.reason}, and this plan has P = J_rho = {plan.J_rho}: the optimum for every period "
                           "(letter-synchronised pairs, docs/formulation.md step 0 (g))"

@@ -113,10 +113,7 @@ def loop_future(letters: Sequence[Letter], entry: int) -> tuple[Letter, ...]:
     ``letters[i]`` is what loop position ``i`` shows; the run has already read the entry's
     own letter, so the word starts at ``entry + 1`` (empty letters deleted, primitive root).
     """
-    n = len(letters)
-    seq = [letters[(entry + 1 + j) % n] for j in range(n)]
-    seq = [x for x in seq if x]
-    return tuple(seq[:primitive_root_length(seq)]) if seq else ()
+    return LoopFutures(letters).at(entry)
 
 
 class LoopFutures:
