@@ -215,8 +215,11 @@ once at every size (no chain loop has 8 states), which says nothing about the in
 def _sequence(tl: float) -> list[Task]:
     """Issue 13's sweep: the scaling families in the sequence model, milp vs the bounded reference.
 
-    ``case_chain_seq`` also runs the reference with room for its known optimum's loop (:data:`FIT`)."""
+    ``case_chain_seq`` also runs the reference with room for its known optimum's loop (:data:`FIT`).  The MILP runs
+    every size: its global proofs come where a relaxation's optimum has a sequence-opaque plan, which a smaller size
+    failing to give says nothing about (``road_seq`` 12 and 16 end ``feasible``, 24 and 48 are global)."""
     out = _sweep("sequence", SEQUENCE_SIZES, SCALING_SEEDS, [("milp", "highs"), ("reference", None)], tl, 2)
+    out = [replace(t, stop_after=None) if t.method == "milp" else t for t in out]
     out = [t for t in out if t.seed == 0 or t.family.removesuffix("_seq") not in SEEDLESS]
     fitted = [Task("sequence", "case_chain_seq", n, 0, "reference", None, tl, _opts(max_loop_steps=FIT), 2)
               for n in SEQUENCE_SIZES["case_chain_seq"]]

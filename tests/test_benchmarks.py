@@ -205,6 +205,8 @@ def test_sequence_suite_composition() -> None:
     assert {t.method for t in tasks} == {"milp", "reference"}
     assert {t.family for t in tasks} == {"grid_seq", "road_seq", "case_chain_seq", "case_copies_seq"}
     assert family(tasks[0].family, tasks[0].size, tasks[0].seed).observation == "sequence"
+    assert all(t.stop_after is None for t in tasks if t.method == "milp")  # a global proof may follow a failed size
+    assert all(t.stop_after == 2 for t in tasks if t.method == "reference")
     fitted = [t for t in tasks if t.method == "reference" and dict(t.options).get("max_loop_steps") == "fit"]
     assert {t.family for t in fitted} == {"case_chain_seq"} and len({t.series for t in fitted}) == 1
     for t in fitted:  # room for the known optimum's loop (5(k + 1) states), which the default 8 never gives

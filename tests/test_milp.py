@@ -254,6 +254,31 @@ def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo
     assert r.stats["stopped_in"].startswith(("model build", "clock lift")), r.stats["stopped_in"]
 
 
+def test_a_slow_build_is_not_transferred_when_its_transfer_cannot_fit(case_study: mo.Instance,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The rate per edge can miss a model's shape (a chain master with a huge period bound: 12 s to build, 25 s to
+    transfer where the rate said a few); the build's own time is checked again before the transfer starts."""
+    from milp_opacity.formulation import build_budget as bb
+    from milp_opacity.formulation.milp_model import ModelBounds, build_model
+    from milp_opacity.formulation.lifted import lifted_loop_graph
+    from milp_opacity.product.product import build_product
+    from milp_opacity.solvers.backends import make_solver, run_solver
+
+    assert bb.transfer_fits(0.5, 0.1)  # a quick build is overhead: never refused
+    assert bb.transfer_fits(100.0, None)  # no deadline
+    assert bb.transfer_fits(2.0, 2 * (bb.TRANSFER_FACTOR - 1) * 2.0 / (1 - bb.SOLVE_SHARE))
+    assert not bb.transfer_fits(2.0, (bb.TRANSFER_FACTOR - 1) * 2.0 / (1 - bb.SOLVE_SHARE) - 0.1)
+    prod = build_product(case_study, case_study.mission)
+    model, _ = build_model(case_study, prod, {"rho": lifted_loop_graph(prod, 8)}, ModelBounds(max_period=16, max_gap=8, max_multiplicity=1))
+    assert 0 < model.build_seconds < bb.MIN_REFUSED_BUILD
+    opt = make_solver("highs", time_limit=60, mip_gap=0.0, threads=1, verbose=False)
+    model.build_seconds = 30.0  # as if it had taken 30 s: its transfer (about 90 s) does not fit in 60
+    got = run_solver(opt, "highs", model, verbose=False, time_limit=60)
+    assert got.status == "time_limit" and "not handed to HiGHS" in got.log and getattr(opt, "_model", None) is None
+    model.build_seconds = 0.01
+    assert run_solver(opt, "highs", model, verbose=False, time_limit=60).status == "optimal"
+
+
 def test_a_clock_lift_stops_once_it_outgrows_any_affordable_model(case_study: mo.Instance) -> None:
     """The lift feeding a master stops as soon as it passes twice the edges a model could afford; below that it is
     the same graph as without the cap."""

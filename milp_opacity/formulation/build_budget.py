@@ -94,6 +94,22 @@ def check_affordable(edges: int, what: str, kind: str = "master") -> None:
                                f"{SOLVE_SHARE:.0%} of that)")
 
 
+MIN_REFUSED_BUILD = 1.0
+"""Models built faster than this (seconds) are always transferred: their transfer is overhead, not a risk."""
+
+
+def transfer_fits(build_seconds: float, left: float | None) -> bool:
+    """May a model whose Pyomo build took ``build_seconds`` be handed to the solver with ``left`` seconds to go?
+
+    The projection before the build (:func:`check_affordable`) reads a rate per graph edge, which models of one kind
+    but another shape miss (a chain's master with a 72,014-long period bound: 12 s to build, 25 s to transfer, where
+    the rate said a few).  The build's own time is the better estimate of its transfer, ``TRANSFER_FACTOR − 1``
+    times as long, so it is checked again, with the same :data:`SOLVE_SHARE`, before the transfer starts."""
+    if left is None or build_seconds < MIN_REFUSED_BUILD:
+        return True
+    return (TRANSFER_FACTOR - 1.0) * build_seconds <= (1.0 - SOLVE_SHARE) * left
+
+
 def affordable_edges(kind: str = "master") -> int | None:
     """The most graph edges a model of ``kind`` may have to pass :func:`check_affordable` now (None: no deadline),
     so that a graph's construction can stop before it outgrows any model that would be built from it."""

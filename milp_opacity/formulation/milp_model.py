@@ -216,6 +216,7 @@ def build_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bou
     mm = ModelMap(inst, prod, graphs, bounds, (k_j, k_p), table)
     secs = time.perf_counter() - t_build
     build_budget.record(kind, edges, secs)
+    m.build_seconds = secs  # the backend checks its transfer against the time left (build_budget.transfer_fits)
     log.debug("built a %s model: %d graph edges in %.2f s", kind, edges, secs)
     return m, mm
 

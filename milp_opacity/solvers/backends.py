@@ -26,6 +26,7 @@ import pyomo.environ as pyo
 
 from milp_opacity import limits
 from milp_opacity.errors import OptionError, SolverNotAvailableError
+from milp_opacity.formulation import build_budget
 
 BACKENDS: dict[str, tuple[str, str]] = {
     # name: (Pyomo solver name, how to install)
@@ -191,6 +192,10 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
     left = None if time_limit is None else max(0.01, time_limit)
     if name != "highs" and left is not None and left < MIN_START_SECONDS:
         return SolveOutcome("time_limit", None, None, None, f"no time left to start {name}")
+    built = getattr(model, "build_seconds", 0.0)
+    if name == "highs" and getattr(opt, "_model", None) is not model and not build_budget.transfer_fits(built, left):
+        return SolveOutcome("time_limit", None, None, None, f"not handed to HiGHS: a model built in {built:.1f} s takes "
+                            f"about {(build_budget.TRANSFER_FACTOR - 1) * built:.0f} s to transfer, {left:.0f} s left")
     t0 = time.perf_counter()
     with _private_tempdir(active=name != "highs"):
         try:
