@@ -259,8 +259,8 @@ def test_a_slow_build_is_not_transferred_when_its_transfer_cannot_fit(case_study
     """The rate per edge can miss a model's shape (a chain master with a huge period bound: 12 s to build, 25 s to
     transfer where the rate said a few); the build's own time is checked again before the transfer starts."""
     from milp_opacity.formulation import build_budget as bb
-    from milp_opacity.formulation.milp_model import ModelBounds, build_model
     from milp_opacity.formulation.lifted import lifted_loop_graph
+    from milp_opacity.formulation.milp_model import ModelBounds, build_model
     from milp_opacity.product.product import build_product
     from milp_opacity.solvers.backends import make_solver, run_solver
 
