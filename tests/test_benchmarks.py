@@ -309,3 +309,17 @@ def test_independent_maps_are_valid_instances_and_their_answers_certify(kind: st
     finally:
         independent_maps.MAPS = saved
     assert len(list(csv.DictReader(out.open()))) == 1
+
+
+def test_fitted_reference_finds_the_global_optimum_inside_its_bounds(tmp_path) -> None:
+    """The fitted reading of issue 13's target: the reference, bounded by the MILP's optimal plan, finds that plan's J."""
+    from benchmarks import fitted_reference as fr
+
+    row = fr.fitted_row("case_copies_seq", 1, 30.0)  # the case study in the sequence model: J = P = 8
+    assert row["milp_status"] == "optimal" and row["J_rho"] == 8 and row["finishes"] is True
+    assert row["fit_loop"] == 5 and row["reference_J"] == 8
+    assert fr.summary([row, {"family": "case_copies_seq", "states": 8, "milp_status": "feasible"}])[-1] == (
+        "| `case_copies_seq` | 4 | 4 | 1.0× |")
+    out = tmp_path / "fit.csv"
+    assert fr.main(["--families", "case_copies_seq", "--sizes", "1", "--out", str(out)]) == 0
+    assert out.read_text().splitlines()[1].startswith("case_copies_seq,1,4,optimal,8,8,")
