@@ -24,9 +24,8 @@ import time
 from pathlib import Path
 
 import milp_opacity as mo
-from milp_opacity.ts.families import family
-
 from benchmarks.suites import SEQUENCE_SIZES
+from milp_opacity.ts.families import family
 
 COLUMNS = ("family", "size", "states", "milp_status", "J_rho", "period", "milp_s", "fit_prefix", "fit_loop",
            "reference_status", "reference_J", "reference_s", "finishes")
