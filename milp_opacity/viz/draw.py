@@ -1,14 +1,11 @@
-"""Pictures of transition systems, plans and automata with networkx + matplotlib only.
+"""Pictures of transition systems and plans with networkx + matplotlib only.
 
 Graphviz is optional in this project (see :mod:`milp_opacity.viz.dot`), so every
-picture a user needs to *understand* a plan is drawn here without it: the TS
+picture a user needs to *understand* a plan is drawn without it: here the TS
 with labels and weights, a plan overlaid on it (``ρ`` and ``ξ`` in two
 styles, prefix dashed, loop solid, the loop's visit order written on its
-edges), grid worlds as maps, and a layered drawing of the Büchi automaton,
-the product and the bipartite synthesizer.
-
-Geometry is done in data coordinates with an equal aspect ratio, so curved
-edges (``arc3``) and their label positions agree whatever the figure size.
+edges) and grid worlds as maps; in :mod:`milp_opacity.viz.automata` a layered
+drawing of the Büchi automaton, the product and the bipartite synthesizer.
 """
 
 from __future__ import annotations
@@ -26,11 +23,20 @@ import networkx as nx
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, Ellipse, FancyArrowPatch, FancyBboxPatch, Patch, Rectangle
+from matplotlib.patches import Circle, FancyBboxPatch, Patch, Rectangle
 
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
+from milp_opacity.viz.geometry import (
+    BASE_EDGE,
+    _arrow,
+    _away_from_centre,
+    _curve_point,
+    _outward,
+    _self_loop_points,
+    stress_layout,
+)
 
 Pos = dict[str, tuple[float, float]]
 
@@ -46,7 +52,6 @@ NODE_COLORS = {
     "hidden": "#e0e0e0",  # other unobservable propositions
     "none": "#ffffff",
 }
-BASE_EDGE = "#9e9e9e"
 _GRID_RE = re.compile(r"^r(\d+)c(\d+)$")
 
 
@@ -112,52 +117,6 @@ def ts_layout(inst: Instance, pos: Mapping[Any, Any] | nx.Graph | None = None) -
                 for i, q in enumerate(order)}, False
     raw = stress_layout(inst.graph()) if n <= 200 else nx.circular_layout(inst.graph())
     return _normalise({str(k): (float(v[0]), float(v[1])) for k, v in raw.items()}), False
-
-
-# ---------------------------------------------------------------- geometry
-def _curve_point(pa: tuple[float, float], pb: tuple[float, float], rad: float, t: float = 0.5) -> tuple[float, float]:
-    """Point at parameter ``t`` of matplotlib's ``arc3,rad=rad`` quadratic curve from ``pa`` to ``pb``."""
-    (x1, y1), (x2, y2) = pa, pb
-    dx, dy = x2 - x1, y2 - y1
-    cx, cy = (x1 + x2) / 2 + rad * dy, (y1 + y2) / 2 - rad * dx
-    s = 1 - t
-    return (s * s * x1 + 2 * s * t * cx + t * t * x2, s * s * y1 + 2 * s * t * cy + t * t * y2)
-
-
-def _outward(pa: tuple[float, float], pb: tuple[float, float], rad: float) -> tuple[float, float]:
-    """Unit normal on the bulging side of an ``arc3`` curve (the right-hand side for ``rad = 0``)."""
-    dx, dy = pb[0] - pa[0], pb[1] - pa[1]
-    n = math.hypot(dx, dy) or 1.0
-    sgn = 1.0 if rad >= 0 else -1.0
-    return (sgn * dy / n, -sgn * dx / n)
-
-
-def _arrow(ax: Axes, pa: tuple[float, float], pb: tuple[float, float], *, patch_a: Any = None,
-           patch_b: Any = None, rad: float = 0.0, color: str = BASE_EDGE, lw: float = 1.2, ls: str = "-",
-           zorder: float = 1, arrow: bool = True, alpha: float = 1.0) -> FancyArrowPatch:
-    a = FancyArrowPatch(pa, pb, patchA=patch_a, patchB=patch_b, connectionstyle=f"arc3,rad={rad}",
-                        arrowstyle="-|>" if arrow else "-", mutation_scale=12 + 2 * lw, color=color, lw=lw,
-                        linestyle=ls, zorder=zorder, alpha=alpha, shrinkA=1, shrinkB=1)
-    ax.add_patch(a)
-    return a
-
-
-def _self_loop_points(c: tuple[float, float], r: float, d: tuple[float, float]) -> tuple[
-        tuple[float, float], tuple[float, float], float, tuple[float, float]]:
-    """Endpoints, ``rad`` and label point of a self-loop on a node of radius ``r`` bulging towards ``d``."""
-    ang = math.atan2(d[1], d[0])
-    spread = math.radians(28)
-    pa = (c[0] + r * math.cos(ang + spread), c[1] + r * math.sin(ang + spread))
-    pb = (c[0] + r * math.cos(ang - spread), c[1] + r * math.sin(ang - spread))
-    k = 3.0  # the curve's midpoint lies r·(cos(spread) + k·sin(spread)) from the centre
-    reach = r * (math.cos(spread) + k * math.sin(spread) + 0.35)
-    return pa, pb, -k, (c[0] + reach * d[0], c[1] + reach * d[1])
-
-
-def _away_from_centre(p: tuple[float, float], centre: tuple[float, float]) -> tuple[float, float]:
-    dx, dy = p[0] - centre[0], p[1] - centre[1]
-    n = math.hypot(dx, dy)
-    return (0.0, 1.0) if n < 1e-9 else (dx / n, dy / n)
 
 
 # ---------------------------------------------------------------- the TS
@@ -494,271 +453,6 @@ def draw_plan(inst: Instance, plan: Plan, *, pos: Mapping[Any, Any] | nx.Graph |
     rows = math.ceil(len(handles) / min(4, len(handles)))
     fig.tight_layout(rect=(0, 0.035 * rows + 0.02, 1, 0.95))
     return fig
-
-
-# ---------------------------------------------------------------- automata and graphs
-def stress_layout(g: nx.Graph, *, iterations: int = 300, seed: int = 0) -> dict[Any, tuple[float, float]]:
-    """Stress majorization (SMACOF, weights ``d⁻²``) on shortest-path distances: Graphviz ``neato`` in numpy.
-
-    Deterministic and scipy-free; good for the small automata and products a
-    reader can look at.  Unit edge length; unconnected pairs are kept apart.
-    """
-    import numpy as np
-
-    nodes = list(g.nodes)
-    n = len(nodes)
-    if n == 0:
-        return {}
-    if n == 1:
-        return {nodes[0]: (0.0, 0.0)}
-    und = nx.Graph(g.to_undirected()) if g.is_directed() else nx.Graph(g)
-    und.remove_edges_from(nx.selfloop_edges(und))
-    idx = {v: i for i, v in enumerate(nodes)}
-    d = np.full((n, n), np.inf)
-    for src, dist in nx.all_pairs_shortest_path_length(und):
-        for dst, k in dist.items():
-            d[idx[src], idx[dst]] = k
-    finite = d[np.isfinite(d)]
-    far = (finite.max() if finite.size else 1.0) + 1.0
-    d[~np.isfinite(d)] = far
-    np.fill_diagonal(d, 0.0)
-    w = np.zeros_like(d)
-    off = ~np.eye(n, dtype=bool)
-    w[off] = d[off] ** -2.0
-    v_mat = -w.copy()
-    np.fill_diagonal(v_mat, w.sum(axis=1))
-    v_pinv = np.linalg.pinv(v_mat)
-    ang = 2 * np.pi * np.arange(n) / n  # start on a circle in node order: deterministic
-    rng = np.random.default_rng(seed)
-    x = np.c_[np.cos(ang), np.sin(ang)] * (n / (2 * np.pi)) + rng.normal(0, 1e-3, (n, 2))
-    for _ in range(iterations):
-        diff = x[:, None, :] - x[None, :, :]
-        dist = np.sqrt((diff ** 2).sum(-1))
-        np.fill_diagonal(dist, 1.0)
-        dist = np.maximum(dist, 1e-9)
-        b_mat = -w * d / dist
-        np.fill_diagonal(b_mat, 0.0)
-        np.fill_diagonal(b_mat, -b_mat.sum(axis=1))
-        x_new = v_pinv @ (b_mat @ x)
-        if np.abs(x_new - x).max() < 1e-6:
-            x = x_new
-            break
-        x = x_new
-    # make the first principal axis horizontal (wide figures read better)
-    x = x - x.mean(axis=0)
-    _, _, vt = np.linalg.svd(x, full_matrices=False)
-    x = x @ vt.T
-    return {v: (float(x[i, 0]), float(x[i, 1])) for v, i in idx.items()}
-
-
-def _node_sizes(g: nx.DiGraph, node_text: Mapping[Any, str], shape: Mapping[Any, str],
-                max_lines: int) -> tuple[dict[Any, str], dict[Any, tuple[float, float]]]:
-    """Text (cut at ``max_lines``) and width/height in inches of each node at 8 pt."""
-    texts: dict[Any, str] = {}
-    size: dict[Any, tuple[float, float]] = {}
-    for v in g.nodes:
-        lines = str(node_text.get(v, v)).split("\n")
-        if len(lines) > max_lines:
-            lines = lines[: max_lines - 1] + [f"… +{len(lines) - max_lines + 1} more"]
-        texts[v] = "\n".join(lines)
-        wchars = max(len(t) for t in lines)
-        w, h = 0.075 * wchars + 0.25, 0.15 * len(lines) + 0.2
-        if shape.get(v, "circle") == "circle":
-            w = h = max(w, h, 0.45)
-        elif shape.get(v) == "ellipse":
-            w, h = w * 1.3, h * 1.3
-        size[v] = (w, h)
-    return texts, size
-
-
-def _spread(pos: dict[Any, tuple[float, float]], size: Mapping[Any, tuple[float, float]],
-            g: nx.DiGraph, edge_text: Mapping[tuple[Any, Any], str]) -> dict[Any, tuple[float, float]]:
-    """Scale a unit-edge layout to inches so that no two nodes overlap and every edge has room for its label."""
-    nodes = list(pos)
-    label_w: dict[frozenset[Any], float] = defaultdict(float)
-    for (u, v), t in edge_text.items():
-        if u != v:
-            label_w[frozenset((u, v))] = max(label_w[frozenset((u, v))], 0.065 * len(t) + 0.3)
-    scale = 1.0
-    for i, u in enumerate(nodes):
-        for v in nodes[i + 1:]:
-            dx, dy = pos[u][0] - pos[v][0], pos[u][1] - pos[v][1]
-            dist = math.hypot(dx, dy) or 1e-6
-            # the boxes' half-extents along the line joining the centres, plus a gap
-            cu = abs(dx) / dist * size[u][0] / 2 + abs(dy) / dist * size[u][1] / 2
-            cv = abs(dx) / dist * size[v][0] / 2 + abs(dy) / dist * size[v][1] / 2
-            adjacent = g.has_edge(u, v) or g.has_edge(v, u)
-            need = cu + cv + (max(0.75, label_w.get(frozenset((u, v)), 0.0)) if adjacent else 0.3)
-            scale = max(scale, need / dist)
-    return {v: (x * scale, y * scale) for v, (x, y) in pos.items()}
-
-
-def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapping[tuple[Any, Any], str] | None = None,
-                 roots: Sequence[Any] = (), shape: Mapping[Any, str] | None = None,
-                 double: Iterable[Any] = (), fill: Mapping[Any, str] | None = None,
-                 edge_style: Mapping[tuple[Any, Any], str] | None = None, title: str | None = None,
-                 ax: Axes | None = None, max_lines: int = 7) -> Figure:
-    """A small labelled digraph drawn with a stress layout (like Graphviz ``neato``), in inches at 8 pt.
-
-    The fallback when Graphviz is absent; shapes are ``circle``, ``box`` or ``ellipse``,
-    ``double`` nodes (accepting states) get a second outline, ``roots`` an entry arrow.
-    Long node texts are cut at ``max_lines`` lines.
-    """
-    shape = shape or {}
-    fill = fill or {}
-    edge_text = edge_text or {}
-    edge_style = edge_style or {}
-    double = set(double)
-    texts, size = _node_sizes(g, node_text, shape, max_lines)
-    pos = _spread(stress_layout(g), size, g, edge_text)
-    xs = [p[0] for p in pos.values()] or [0.0]
-    ys = [p[1] for p in pos.values()] or [0.0]
-    centre = (sum(xs) / len(xs), sum(ys) / len(ys))
-    mx = max((sz[0] for sz in size.values()), default=1.0)
-    my = max((sz[1] for sz in size.values()), default=1.0)
-    x0, x1 = min(xs) - mx / 2 - 0.7, max(xs) + mx / 2 + 0.7
-    y0, y1 = min(ys) - my / 2 - 0.6, max(ys) + my / 2 + 0.6
-    if ax is None:
-        k = min(1.0, 15.0 / (x1 - x0), 13.0 / (y1 - y0))  # shrink huge graphs to a sane figure
-        fig, ax = plt.subplots(figsize=((x1 - x0) * k, (y1 - y0) * k + 0.4))
-    else:
-        fig = ax.figure  # type: ignore[assignment]
-    patches: dict[Any, Any] = {}
-    for v in g.nodes:
-        (x, y), (w, h) = pos[v], size[v]
-        sh = shape.get(v, "circle")
-        fc = fill.get(v, "white")
-        if sh == "box":
-            p = FancyBboxPatch((x - w / 2, y - h / 2), w, h, boxstyle="round,pad=0,rounding_size=0.06", fc=fc,
-                               ec="#424242", lw=1.2, zorder=3)
-        elif sh == "ellipse":
-            p = Ellipse((x, y), w, h, fc=fc, ec="#424242", lw=1.2, zorder=3)
-        else:
-            p = Circle((x, y), w / 2, fc=fc, ec="#424242", lw=1.2, zorder=3)
-        ax.add_patch(p)
-        patches[v] = p
-        if v in double:
-            inner = (Circle((x, y), w / 2 - 0.05, fill=False, ec="#424242", lw=1.0, zorder=4) if sh == "circle"
-                     else Ellipse((x, y), w - 0.1, h - 0.1, fill=False, ec="#424242", lw=1.0, zorder=4))
-            ax.add_patch(inner)
-        ax.text(x, y, texts[v], ha="center", va="center", fontsize=8, zorder=5, linespacing=1.1)
-    for r in roots:
-        if r in pos:
-            (x, y), (w, h) = pos[r], size[r]
-            d = _away_from_centre((x, y), centre) if len(pos) > 1 else (-1.0, 0.0)
-            if g.has_edge(r, r):  # the self-loop takes the outward direction: come in from the side
-                d = (d[0] * math.cos(1.3) - d[1] * math.sin(1.3), d[0] * math.sin(1.3) + d[1] * math.cos(1.3))
-            reach = max(w, h) / 2 + 0.45
-            _arrow(ax, (x + d[0] * reach, y + d[1] * reach), (x, y), patch_b=patches[r], color="#212121", lw=1.3,
-                   zorder=2)
-    for u, v in g.edges:
-        style = edge_style.get((u, v), "-")
-        text = edge_text.get((u, v), "")
-        if u == v:
-            (x, y), (w, h) = pos[u], size[u]
-            r = w / 2 if shape.get(u, "circle") == "circle" else min(w, h) / 2
-            d = _away_from_centre((x, y), centre)
-            pa, pb, rad, at = _self_loop_points((x, y), r, d)
-            _arrow(ax, pa, pb, rad=rad, color="#616161", lw=1.0, ls=style, zorder=1)
-            at = (at[0] + 0.12 * d[0], at[1] + 0.12 * d[1])
-        else:
-            rad = 0.28 if g.has_edge(v, u) else 0.0
-            _arrow(ax, pos[u], pos[v], patch_a=patches[u], patch_b=patches[v], rad=rad, color="#616161", lw=1.0,
-                   ls=style, zorder=1)
-            at = _curve_point(pos[u], pos[v], rad)
-        if text:
-            ax.text(at[0], at[1], text, ha="center", va="center", fontsize=7, zorder=6, color="#212121",
-                    bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.9})
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.axis("off")
-    if title:
-        ax.set_title(title, fontsize=10)
-    return fig
-
-
-def draw_buchi(aut: Any, *, title: str | None = None, ax: Axes | None = None) -> Figure:
-    """The state-based Büchi automaton (a :class:`~milp_opacity.buchi.translate.Buchi`), edge guards from Spot."""
-    import spot
-
-    g = nx.DiGraph()
-    text: dict[tuple[int, int], list[str]] = defaultdict(list)
-    bdict = aut.aut.get_dict()
-    for s in range(aut.num_states):
-        g.add_node(s)
-    for s in range(aut.num_states):
-        for d, cond in aut.edges[s]:
-            g.add_edge(s, d)
-            text[(s, d)].append(str(spot.bdd_format_formula(bdict, cond)))
-    return draw_digraph(g, node_text={s: str(s) for s in g.nodes},
-                        edge_text={e: " | ".join(v) for e, v in text.items()}, roots=[aut.initial],
-                        double=aut.accepting, title=title if title is not None else f"Büchi automaton of {aut.formula}",
-                        ax=ax)
-
-
-def draw_product(prod: Any, *, title: str | None = None, ax: Axes | None = None) -> Figure:
-    """The product ``T × B``: nodes ``(q, b)`` with their labels, accepting ones double, weights on edges."""
-    g = nx.DiGraph()
-    g.add_nodes_from(range(prod.num_states))
-    g.add_edges_from(prod.edges())
-    inst = prod.instance
-    node_text = {}
-    fill = {}
-    for v, (q, b) in enumerate(prod.nodes):
-        lab = ",".join(sorted(prod.label(v)))
-        node_text[v] = f"({q},{b})" + (f"\n{lab}" if lab else "")
-        fill[v] = NODE_COLORS[_node_kind(inst, q)]
-    return draw_digraph(g, node_text=node_text, edge_text={(u, v): str(prod.weight(u, v)) for u, v in g.edges},
-                        roots=list(prod.initial), double=prod.accepting, fill=fill,
-                        title=title if title is not None else f"product T × B({prod.automaton.formula})", ax=ax)
-
-
-def draw_word_product(wp: Any, *, title: str | None = None, ax: Axes | None = None) -> Figure:
-    """A word product ``(T × B) × tracker`` (``synthesizer/word.py``, what the sequence MILP's decoy oracle
-    searches): nodes ``(q, b | tracker state)``, the periodic part (where a decoy's loop lives) shaded."""
-    g = nx.DiGraph()
-    g.add_nodes_from(range(wp.num_states))
-    g.add_edges_from(wp.edges())
-    node_text, fill = {}, {}
-    for v in range(wp.num_states):
-        node_text[v] = wp.dot_node(v)[0].replace("\\n", "\n").rstrip()
-        fill[v] = "#e8f5e9" if wp.tracker.periodic(wp.pairs[v][1]) else "#ffffff"
-    return draw_digraph(g, node_text=node_text, edge_text={(u, v): str(wp.weight(u, v)) for u, v in g.edges},
-                        roots=list(wp.initial), double=wp.accepting, fill=fill,
-                        title=title if title is not None else "word product (decoy × word tracker)", ax=ax)
-
-
-def draw_synthesizer(syn: Any, *, title: str | None = None, ax: Axes | None = None) -> Figure:
-    """The bipartite synthesizer: Y-states (boxes, with their letter) and Z-states (ellipses), members ``(q,b)``."""
-    g = nx.DiGraph()
-    node_text: dict[Any, str] = {}
-    shape: dict[Any, str] = {}
-    fill: dict[Any, str] = {}
-    for i, ys in enumerate(syn.y_states):
-        n = ("Y", i)
-        g.add_node(n)
-        node_text[n] = f"Y{i} {{{','.join(sorted(syn.y_letters[i]))}}}\n" + "\n".join(
-            syn.state_name(v) for v in sorted(ys))
-        shape[n], fill[n] = "box", "#e3f2fd"
-    for j, zs in enumerate(syn.z_states):
-        n = ("Z", j)
-        g.add_node(n)
-        node_text[n] = f"Z{j}\n" + "\n".join(syn.state_name(v) for v in sorted(zs))
-        shape[n], fill[n] = "ellipse", "#f3e5f5"
-    edge_text: dict[tuple[Any, Any], str] = {}
-    edge_style: dict[tuple[Any, Any], str] = {}
-    for i, j in enumerate(syn.yz):
-        g.add_edge(("Y", i), ("Z", j))
-        edge_text[(("Y", i), ("Z", j))] = "UR"
-        edge_style[(("Y", i), ("Z", j))] = "--"
-    for j, d in enumerate(syn.zy):
-        for o, i in d.items():
-            g.add_edge(("Z", j), ("Y", i))
-            edge_text[(("Z", j), ("Y", i))] = ",".join(sorted(o))
-    return draw_digraph(g, node_text=node_text, edge_text=edge_text, roots=[("Y", i) for i in syn.initial],
-                        shape=shape, fill=fill, edge_style=edge_style,
-                        title=title if title is not None else f"bipartite synthesizer, γ = {syn.gamma}", ax=ax)
 
 
 # ---------------------------------------------------------------- saving
