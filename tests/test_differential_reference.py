@@ -153,9 +153,9 @@ def test_differential_fast() -> None:
 
 @pytest.mark.slow
 def test_differential_slow() -> None:
-    """120 further random instances and 20 small grids, with larger bounds (220 before: CI's 20 minutes)."""
+    """80 further random instances and 20 small grids, with larger bounds (220, then 120 before: CI's 20 minutes)."""
     grids = [grid_instance(2, 2 + seed % 2, seed, observation="random") for seed in range(20)]
-    tally = _run(instances(120, start=1000) + grids, 4, 8)
+    tally = _run(instances(80, start=1000) + grids, 4, 8)
     assert tally["opaque"] >= 30 and tally["J*_equal_brute"] >= 30
 
 

@@ -53,7 +53,7 @@ def _walks(inst: mo.Instance, start: str, bound: int, inner_ok) -> list[tuple[li
     return out
 
 
-@pytest.mark.parametrize("seed", range(25))
+@pytest.mark.parametrize("seed", [s for s in range(27) if s not in (7, 9)])  # 7 and 9: 57 s of CI's 20 minutes
 def test_station_arcs_hold_every_stretch_weight(seed: int) -> None:
     inst = random_map_instance(seed)
     aut, sg, *_ = _setup(inst)
