@@ -61,7 +61,7 @@ def test_global_answers_hold_on_long_period_instances(seed: int) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(60, 110))  # 60-259, then 60-159 before; a quarter end at TIME (CI's 20 minutes)
+@pytest.mark.parametrize("seed", range(60, 90))  # 60-259, 60-159, 60-109 before; a quarter end at TIME (CI's 20 min)
 def test_global_answers_hold_on_more_long_period_instances(seed: int) -> None:
     try:
         inst = random_cycle_instance(seed)

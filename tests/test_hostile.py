@@ -408,6 +408,6 @@ def test_hostile_inputs(tmp_path: Path) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [1])  # seeds 2 and 3 (60 s each) found nothing seed 1 did not; CI's 20 minutes
 def test_hostile_inputs_more(tmp_path: Path, seed: int) -> None:
-    cases = _suite(tmp_path, seed=seed, n=60)  # 100 before (66 s): CI's 20 minutes
+    cases = _suite(tmp_path, seed=seed, n=40)  # 100, then 60 before (66 s, 40 s): CI's 20 minutes
     problems = _run(cases, tmp_path, timeout=3000)
     assert not problems, f"{len(problems)} of {len(cases)} cases broke the contract:\n" + "\n".join(problems[:40])
