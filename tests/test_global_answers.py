@@ -10,6 +10,8 @@ hold within it.  Plus the examples that motivated the work.
 
 from __future__ import annotations
 
+import functools
+
 import pytest
 
 import milp_opacity as mo
@@ -24,8 +26,20 @@ def _key(inst: mo.Instance, plan: mo.Plan) -> tuple:
     return plan_key(inst, plan)[:2]
 
 
-def check_global(inst: mo.Instance) -> str:
-    r = mo.solve(inst, time_limit=TIME, price_of_opacity=False)
+@functools.cache
+def _cycle_case(seed: int) -> tuple[mo.Instance, mo.Result] | None:
+    """``random_cycle_instance(seed)`` and the default engine's answer (``None``: no valid instance);
+    cached, so the family's checks below solve each seed once per test process."""
+    try:
+        inst = random_cycle_instance(seed)
+    except InstanceError:
+        return None
+    return inst, mo.solve(inst, time_limit=TIME, price_of_opacity=False)
+
+
+def check_global(inst: mo.Instance, r: mo.Result | None = None) -> str:
+    if r is None:
+        r = mo.solve(inst, time_limit=TIME, price_of_opacity=False)
     if r.plan is not None:
         assert r.certificate is not None and r.certificate.ok
     if r.status == mo.Status.OPTIMAL:
@@ -53,35 +67,31 @@ def check_global(inst: mo.Instance) -> str:
 
 @pytest.mark.parametrize("seed", range(60))
 def test_global_answers_hold_on_long_period_instances(seed: int) -> None:
-    try:
-        inst = random_cycle_instance(seed)
-    except InstanceError:
+    case = _cycle_case(seed)
+    if case is None:
         pytest.skip("this seed draws no valid instance")
-    check_global(inst)
+    check_global(*case)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(60, 90))  # 60-259, 60-159, 60-109 before; a quarter end at TIME (CI's 20 min)
 def test_global_answers_hold_on_more_long_period_instances(seed: int) -> None:
-    try:
-        inst = random_cycle_instance(seed)
-    except InstanceError:
+    case = _cycle_case(seed)
+    if case is None:
         pytest.skip("this seed draws no valid instance")
-    check_global(inst)
+    check_global(*case)
 
 
 def test_long_optimal_periods_occur_and_are_proven_globally() -> None:
     """The family does what it is for: global optima with periods past any small default bound."""
-    longs = 0
+    longs = []
     for seed in range(60):
-        try:
-            inst = random_cycle_instance(seed)
-        except InstanceError:
-            continue
-        r = mo.solve(inst, time_limit=TIME, price_of_opacity=False)
-        if r.status == mo.Status.OPTIMAL and r.plan.period > 16:
-            longs += 1
-    assert longs >= 5
+        case = _cycle_case(seed)
+        if case is not None and case[1].status == mo.Status.OPTIMAL and case[1].plan.period > 16:
+            longs.append(seed)
+            if len(longs) == 5:  # enough to show it; the seeds' answers are checked one by one above
+                break
+    assert len(longs) == 5, f"only seeds {longs} of 0-59 have a global optimum with a period over 16"
 
 
 def test_bounded_search_says_within_and_the_global_engine_finds_better() -> None:
