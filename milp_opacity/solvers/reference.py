@@ -246,138 +246,165 @@ def _solve_within(instance: Instance, max_prefix_steps: int, max_loop_steps: int
     if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(time_limit, (int, float))
                                    or not time_limit > 0):
         raise OptionError(f"time_limit must be a positive number of seconds or None, got {time_limit!r}")
-    t0 = time.perf_counter()
     deadline = limits.current().earliest(Deadline.after(time_limit))  # solve()'s, if sooner
-    bounds = {"max_prefix_steps": max_prefix_steps, "max_loop_steps": max_loop_steps}
+    out = _Report({"max_prefix_steps": max_prefix_steps, "max_loop_steps": max_loop_steps}, verbose)
     search = _Search(instance, deadline, max_runs)
-    stats: dict[str, Any] = {"runs_enumerated": 0}
-    log: list[str] = []
+    cands = _Candidates(instance, search)
+    try:
+        cands.collect(max_prefix_steps, max_loop_steps, out)  # 1. every run once, with its cheap numbers
+        found = cands.first_opaque(out)  # 2. candidates in objective order; the first opaque one is optimal
+        if found is not None:
+            plan = build_plan(instance, found[0].lasso, found[1].xi.lasso, found[1].gamma)
+            out.say(f"optimal: rho = {plan.rho}, J = {plan.J_rho}, P = {plan.period}; gamma = {found[1].gamma}, "
+                    f"xi = {plan.xi}, k = {plan.k}")
+            return out.result(cands, Status.OPTIMAL, Termination.COMPLETED, plan)
+        why = cands.why_infeasible()  # 3. infeasible within the bounds: say which condition fails first
+        out.say("infeasible: " + why)
+        return out.result(cands, Status.INFEASIBLE, Termination.COMPLETED, None, why + " (bounds: " +
+                          ", ".join(f"{k}={v}" for k, v in out.bounds.items()) + ")")
+    except (TimeLimitReached, _RunBudget) as exc:
+        # Nothing to offer but a bound: the first opaque candidate found is already optimal, so a search
+        # that stops early has none.  Candidates before the current one are proven not opaque.
+        known = f"; J_rho >= {cands.lower[-1]} is proven (within the bounds)" if cands.lower else ""
+        if isinstance(exc, _RunBudget):
+            out.stats["stopped_in"] = "reference search"
+            return out.result(cands, Status.UNKNOWN, Termination.BUDGET_LIMIT, None,
+                              f"max_runs={max_runs} loops and runs held after {out.stats['runs_enumerated']} runs; "
+                              f"no plan found{known}; raise max_runs or lower max_loop_steps/max_prefix_steps")
+        out.stats["stopped_in"] = exc.phase
+        return out.result(cands, Status.UNKNOWN, Termination.TIME_LIMIT, None,
+                          f"time limit reached ({exc.phase}) after {out.stats['runs_enumerated']} runs; "
+                          f"no plan found{known}")
 
-    def say(msg: str) -> None:
-        log.append(msg)
-        _log.log(logging.INFO if verbose else logging.DEBUG, "%s", msg)
 
-    inst, pi = instance, instance.optimize
-    mission = inst.mission
-    # decoy candidates grouped by what the intruder sees: (observation, period) -> [(order, gamma, run, k)]
-    decoy_groups: dict[tuple[Hashable, int], list[tuple[tuple, int, str, _Run, int]]] = {}
-    rho_candidates: list[_Run] = []
-    decoy_with_gamma_visits = 0  # runs visiting π and some γ in the loop (ratio ignored)
-    witness_cache: dict[tuple[Hashable, int], _Witness | None] = {}
-    lower: list[float] = []  # J of the candidate under examination: a proven lower bound on J_rho
+class _Report:
+    """What one bounded search says: its log, statistics and the :class:`Result` it ends with."""
 
-    def result(status: Status, termination: Termination, plan: Plan | None = None, message: str = "") -> Result:
-        stats["spot_calls"] = search.spot_calls
-        stats["rho_candidates"] = len(rho_candidates)
-        stats["decoy_candidates"] = sum(len(g) for g in decoy_groups.values())
-        stats["witness_keys_checked"] = len(witness_cache)
-        elapsed = time.perf_counter() - t0
-        if lower:  # J of the candidate under examination: a lower bound, but only among runs inside the bounds
-            stats["lower_bound_within_bounds"] = plan.J_rho if plan is not None else lower[-1]
+    def __init__(self, bounds: dict[str, int], verbose: bool) -> None:
+        self.bounds, self.verbose = bounds, verbose
+        self.t0 = time.perf_counter()
+        self.stats: dict[str, Any] = {"runs_enumerated": 0}
+        self.log: list[str] = []
+
+    def say(self, msg: str) -> None:
+        self.log.append(msg)
+        _log.log(logging.INFO if self.verbose else logging.DEBUG, "%s", msg)
+
+    def result(self, cands: _Candidates, status: Status, termination: Termination, plan: Plan | None = None,
+               message: str = "") -> Result:
+        stats = self.stats
+        stats["spot_calls"] = cands.search.spot_calls
+        stats["rho_candidates"] = len(cands.rho_candidates)
+        stats["decoy_candidates"] = sum(len(g) for g in cands.decoy_groups.values())
+        stats["witness_keys_checked"] = len(cands.witness_cache)
+        elapsed = time.perf_counter() - self.t0
+        if cands.lower:  # J of the candidate under examination: a lower bound, but only among runs inside the bounds
+            stats["lower_bound_within_bounds"] = plan.J_rho if plan is not None else cands.lower[-1]
         return Result(
             method=METHOD, status=status, termination=termination, plan=plan,
             objective=None if plan is None else plan.J_rho, bound=None,  # nothing global: solve() fills in J*
-            bounds=dict(bounds) if status in (Status.OPTIMAL, Status.INFEASIBLE) else {}, wall_time=elapsed,
-            solve_time=elapsed, stats=dict(stats), message=message, log="\n".join(log),
+            bounds=dict(self.bounds) if status in (Status.OPTIMAL, Status.INFEASIBLE) else {}, wall_time=elapsed,
+            solve_time=elapsed, stats=dict(stats), message=message, log="\n".join(self.log),
         ).settle_scope()
 
-    def witness(key: tuple[Hashable, int]) -> _Witness | None:
-        """The preferred verified decoy for this (observation, period), checking Spot in preference order."""
-        if key in witness_cache:
-            return witness_cache[key]
-        best = None
-        for _, _, gamma, xi, k in decoy_groups.get(key, []):
-            search.tick()
-            if search.satisfies(inst.decoy_mission(gamma), xi):
-                best = _Witness(gamma, xi, k)
-                break
-        witness_cache[key] = best
-        return best
 
-    try:
-        # 1. enumerate every run once and compute the cheap numbers
-        decoys = list(inst.decoys)  # type: ignore[arg-type]
+class _Candidates:
+    """The runs of one bounded search: candidates ρ in objective order, decoys by what the intruder sees."""
+
+    def __init__(self, inst: Instance, search: _Search) -> None:
+        self.inst, self.search = inst, search
+        self.decoys = list(inst.decoys)  # type: ignore[arg-type]
+        # decoy candidates grouped by what the intruder sees: (observation, period) -> [(order, gamma, run, k)]
+        self.decoy_groups: dict[tuple[Hashable, int], list[tuple[tuple, int, str, _Run, int]]] = {}
+        self.rho_candidates: list[_Run] = []
+        self.decoy_with_gamma_visits = 0  # runs visiting π and some γ in the loop (ratio ignored)
+        self.witness_cache: dict[tuple[Hashable, int], _Witness | None] = {}
+        self.lower: list[float] = []  # J of the candidate under examination: a proven lower bound on J_rho
+
+    def collect(self, max_prefix_steps: int, max_loop_steps: int, out: _Report) -> None:
+        """Enumerate every run within the bounds once; keep those visiting π, and the harmonic decoys."""
+        inst, search, pi = self.inst, self.search, self.inst.optimize
+
         def tick(kept: int) -> None:
             search.tick()
             search.hold(kept)
 
         for lasso in enumerate_runs(inst, max_prefix_steps, max_loop_steps, tick):
-            stats["runs_enumerated"] += 1
-            if stats["runs_enumerated"] % 1024 == 0:
+            out.stats["runs_enumerated"] += 1
+            if out.stats["runs_enumerated"] % 1024 == 0:
                 search.tick()
             j_pi = surveillance_cost(inst, lasso, pi)
             if math.isinf(j_pi):  # GF π fails: neither ρ nor ξ
                 continue
             run = _Run(lasso, j_pi, period(inst, lasso), prefix_cost(inst, lasso), observation(inst, lasso),
                        _label_word(inst, lasso))
-            rho_candidates.append(run)
+            self.rho_candidates.append(run)
             search.hold()
             key = (run.observation, run.period)
-            for gi, gamma in enumerate(decoys):
+            for gi, gamma in enumerate(self.decoys):
                 j_gamma = surveillance_cost(inst, lasso, gamma)
                 if math.isinf(j_gamma):
                     continue
-                decoy_with_gamma_visits += 1
+                self.decoy_with_gamma_visits += 1
                 k = _harmonic_k(j_pi, j_gamma)
                 if k is not None:
-                    decoy_groups.setdefault(key, []).append((run.order[2:], gi, gamma, run, k))
-        for group in decoy_groups.values():
+                    self.decoy_groups.setdefault(key, []).append((run.order[2:], gi, gamma, run, k))
+        for group in self.decoy_groups.values():
             group.sort(key=lambda item: (item[0], item[1]))
-        rho_candidates.sort(key=lambda r: r.order)
-        say(f"{stats['runs_enumerated']} runs within bounds {bounds}; {len(rho_candidates)} visit {pi!r} in the "
-            f"loop; {sum(len(g) for g in decoy_groups.values())} harmonic decoy candidates in {len(decoy_groups)} "
-            "(observation, period) classes")
+        self.rho_candidates.sort(key=lambda r: r.order)
+        out.say(f"{out.stats['runs_enumerated']} runs within bounds {out.bounds}; {len(self.rho_candidates)} visit "
+                f"{pi!r} in the loop; {sum(len(g) for g in self.decoy_groups.values())} harmonic decoy candidates in "
+                f"{len(self.decoy_groups)} (observation, period) classes")
 
-        # 2. candidates in objective order; the first opaque one is optimal
+    def witness(self, key: tuple[Hashable, int]) -> _Witness | None:
+        """The preferred verified decoy for this (observation, period), checking Spot in preference order."""
+        if key in self.witness_cache:
+            return self.witness_cache[key]
+        best = None
+        for _, _, gamma, xi, k in self.decoy_groups.get(key, []):
+            self.search.tick()
+            if self.search.satisfies(self.inst.decoy_mission(gamma), xi):
+                best = _Witness(gamma, xi, k)
+                break
+        self.witness_cache[key] = best
+        return best
+
+    def first_opaque(self, out: _Report) -> tuple[_Run, _Witness] | None:
+        """The first candidate ρ (objective order) satisfying the mission with a verified decoy."""
         examined = 0
-        for run in rho_candidates:
-            lower[:] = [run.j_pi]  # every earlier candidate is proven not opaque
-            search.tick()
+        for run in self.rho_candidates:
+            self.lower[:] = [run.j_pi]  # every earlier candidate is proven not opaque
+            self.search.tick()
             key = (run.observation, run.period)
-            if key not in decoy_groups:
+            if key not in self.decoy_groups:
                 continue
             examined += 1
-            if not search.satisfies(mission, run):
+            if not self.search.satisfies(self.inst.mission, run):
                 continue
-            w = witness(key)
+            w = self.witness(key)
             if w is None:
                 continue
-            stats["rho_examined"] = examined
-            plan = build_plan(inst, run.lasso, w.xi.lasso, w.gamma)
-            say(f"optimal: rho = {plan.rho}, J = {plan.J_rho}, P = {plan.period}; gamma = {w.gamma}, "
-                f"xi = {plan.xi}, k = {plan.k}")
-            return result(Status.OPTIMAL, Termination.COMPLETED, plan)
-        stats["rho_examined"] = examined
-        lower.clear()
+            out.stats["rho_examined"] = examined
+            return run, w
+        out.stats["rho_examined"] = examined
+        self.lower.clear()
+        return None
 
-        # 3. infeasible within the bounds: say which condition fails first
-        if not any(search.satisfies(mission, r) for r in rho_candidates):
-            why = f"no run satisfies φ ∧ GF π = {mission} within the bounds"
-        elif decoy_with_gamma_visits == 0:
-            why = (f"no run satisfies φ ∧ GF π ∧ GF γ for any γ in {decoys}: no run satisfying GF π visits a decoy "
-                   "proposition in its loop within the bounds")
-        elif not any(
+    def why_infeasible(self) -> str:
+        """The first opacity condition no run within the bounds meets."""
+        inst, search, decoys, mission = self.inst, self.search, self.decoys, self.inst.mission
+        if not any(search.satisfies(mission, r) for r in self.rho_candidates):
+            return f"no run satisfies φ ∧ GF π = {mission} within the bounds"
+        if self.decoy_with_gamma_visits == 0:
+            return (f"no run satisfies φ ∧ GF π ∧ GF γ for any γ in {decoys}: no run satisfying GF π visits a decoy "
+                    "proposition in its loop within the bounds")
+        if not any(
             search.satisfies(inst.decoy_mission(g), r)
-            for r in rho_candidates for g in decoys if not math.isinf(surveillance_cost(inst, r.lasso, g))
+            for r in self.rho_candidates for g in decoys if not math.isinf(surveillance_cost(inst, r.lasso, g))
         ):
-            why = f"no run satisfies φ ∧ GF π ∧ GF γ for any γ in {decoys} within the bounds"
-        elif not decoy_groups or all(witness(key) is None for key in decoy_groups):
-            why = ("decoy runs satisfy φ ∧ GF π ∧ GF γ, but none has J_ξ(π) = k·J_ξ(γ) for an integer k ≥ 1 "
-                   "within the bounds")
-        else:  # unreachable: a verified decoy ξ is itself an opaque ρ (with witness ξ)
-            why = "decoys exist but none matches the observation and period of any ρ"
-        say("infeasible: " + why)
-        return result(Status.INFEASIBLE, Termination.COMPLETED, None, why + " (bounds: " +
-                      ", ".join(f"{k}={v}" for k, v in bounds.items()) + ")")
-    except (TimeLimitReached, _RunBudget) as exc:
-        # Nothing to offer but a bound: the first opaque candidate found is already optimal, so a search
-        # that stops early has none.  Candidates before the current one are proven not opaque.
-        known = f"; J_rho >= {lower[-1]} is proven (within the bounds)" if lower else ""
-        if isinstance(exc, _RunBudget):
-            stats["stopped_in"] = "reference search"
-            return result(Status.UNKNOWN, Termination.BUDGET_LIMIT, None,
-                          f"max_runs={max_runs} loops and runs held after {stats['runs_enumerated']} runs; "
-                          f"no plan found{known}; raise max_runs or lower max_loop_steps/max_prefix_steps")
-        stats["stopped_in"] = exc.phase
-        return result(Status.UNKNOWN, Termination.TIME_LIMIT, None,
-                      f"time limit reached ({exc.phase}) after {stats['runs_enumerated']} runs; no plan found{known}")
+            return f"no run satisfies φ ∧ GF π ∧ GF γ for any γ in {decoys} within the bounds"
+        if not self.decoy_groups or all(self.witness(key) is None for key in self.decoy_groups):
+            return ("decoy runs satisfy φ ∧ GF π ∧ GF γ, but none has J_ξ(π) = k·J_ξ(γ) for an integer k ≥ 1 "
+                    "within the bounds")
+        # unreachable: a verified decoy ξ is itself an opaque ρ (with witness ξ)
+        return "decoys exist but none matches the observation and period of any ρ"

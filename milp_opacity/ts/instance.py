@@ -121,7 +121,22 @@ class Instance:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise InstanceError(f"name must be a non-empty string, got {_short(self.name)}")
-        # states and labels
+        self._check_states()
+        self._check_edges()
+        self._check_propositions()
+        self._check_roles()
+        if self.observation not in OBSERVATION_MODELS:
+            raise InstanceError(
+                f"observation: {_short(self.observation)} is not an observation model; choose one of "
+                + ", ".join(OBSERVATION_MODELS)
+            )
+        if not isinstance(self.formula, str) or not self.formula.strip():
+            raise FormulaError("formula: give an LTL formula in Spot syntax (use 'true' for no extra mission)")
+        self._check_formula()
+        self._check_extras()
+
+    def _check_states(self) -> None:
+        """States, their labels and the initial state (names become strings)."""
         if not isinstance(self.states, Mapping) or not self.states:
             raise InstanceError("states must be a non-empty mapping state -> list of atomic propositions")
         labels: dict[str, frozenset[str]] = {}
@@ -147,7 +162,10 @@ class Instance:
                 f"initial state {_short(self.initial)} is not a declared state; declared states: {_listing(labels)}"
                 + (_suggest(self.initial, labels) if isinstance(self.initial, str) else "")
             )
-        # edges
+
+    def _check_edges(self) -> None:
+        """Edges ``[source, target, weight]`` between declared states, each once, positive integer weights."""
+        labels = self.states
         items = _edge_items(self.edges)
         edges: dict[tuple[str, str], int] = {}
         for i, item in enumerate(items):
@@ -168,8 +186,10 @@ class Instance:
                 raise InstanceError(f"edge {s} -> {t} is declared twice; keep one (the TS is a simple digraph)")
             edges[(s, t)] = _as_weight(w, f"edge {s} -> {t}")
         self.edges = edges
-        # propositions
-        used = frozenset().union(*labels.values())
+
+    def _check_propositions(self) -> None:
+        """The propositions: those the labels use, or the declared list (which must contain them)."""
+        used = frozenset().union(*self.states.values())
         if self.propositions is None:
             props = used
         else:
@@ -183,6 +203,10 @@ class Instance:
                     f"labels use propositions {_listing(extra)} that are not in 'propositions' {_listing(props)}"
                 )
         self.propositions = props
+
+    def _check_roles(self) -> None:
+        """What is optimized, what the intruder sees, and the decoy candidates Γ."""
+        props = self.propositions
 
         def check_aps(names: Iterable[str], what: str) -> frozenset[str]:
             out = set()
@@ -244,15 +268,6 @@ class Instance:
                 f"propositions other than optimize={self.optimize!r}, which here are {_listing(allowed_decoys)}"
             )
         self.decoys = tuple(decoys)
-        if self.observation not in OBSERVATION_MODELS:
-            raise InstanceError(
-                f"observation: {_short(self.observation)} is not an observation model; choose one of "
-                + ", ".join(OBSERVATION_MODELS)
-            )
-        if not isinstance(self.formula, str) or not self.formula.strip():
-            raise FormulaError("formula: give an LTL formula in Spot syntax (use 'true' for no extra mission)")
-        self._check_formula()
-        self._check_extras()
 
     def _check_extras(self) -> None:
         """The HOA mission automaton, positions and node ids (after the states and propositions)."""
