@@ -248,7 +248,8 @@ def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo
     monkeypatch.setattr(bb, "SAMPLE_EDGES", 1)
     monkeypatch.setattr(bb, "TRANSFER_FACTOR", 1e9)
     inst = case_study.with_options(observation="sequence")  # its lazy search needs a second, larger master
-    r = mo.solve(inst, formulation="lazy", time_limit=60, price_of_opacity=False)
+    # (no seed: the bounded reference's plan, proven by the letter-synchronised pairs, would answer without a model)
+    r = mo.solve(inst, formulation="lazy", time_limit=60, reference_seed=False, price_of_opacity=False)
     assert r.termination is mo.Termination.TIME_LIMIT and r.status is mo.Status.UNKNOWN
     # refused (the lift that would feed the model, or the model itself), not stopped by the clock
     assert r.stats["stopped_in"].startswith(("model build", "clock lift")), r.stats["stopped_in"]

@@ -103,6 +103,8 @@ CONNECTIVITY = ("mixed", "cuts", "flow")  # mixed: flow for rho's loop, lazy cut
     rho_layers=OptionSpec(bool, "multiplicity layers in rho's master (faster on m-fold products)"),
     set_relaxation=OptionSpec(bool, "sequence model, default formulation: first solve the set model (station "
                               "engine); its global answers bound or settle the sequence answer"),
+    reference_seed=OptionSpec(bool, "sequence model: a short bounded reference search (loops <= 8 states, at most "
+                              "10% of the time limit and 5 s) gives the lazy engine a first incumbent"),
 )
 def solve_milp(
     instance: Instance,
@@ -123,6 +125,7 @@ def solve_milp(
     split_multiplicity: bool = True,
     rho_layers: bool = True,
     set_relaxation: bool = True,
+    reference_seed: bool = True,
 ) -> Result:
     """Opaque-optimal plan from the MILP; see the module docstring for the exactness contract."""
     t_start = time.perf_counter()
@@ -148,6 +151,16 @@ def solve_milp(
                 return got.result  # (an optimum past the user's max_period is not the answer within it)
             floor, relaxation, seed, seed_from = got.floor, got.stats, got.seed, got.seed_from
             station_oracle, key_floor = got.decoy_oracle, got.key_floor
+    seed_stats: dict[str, Any] | None = None
+    if reference_seed and instance.observation == "sequence" and formulation != "stations" and (
+            seed is None or floor is None or seed.J_rho > floor):  # a seed at the floor cannot be beaten on J
+        from milp_opacity.solvers.sequence_seed import SEED_FROM, better_seed
+        from milp_opacity.solvers.sequence_seed import reference_seed as bounded_seed
+
+        found = bounded_seed(instance, time_limit, t_start)
+        seed_stats = found.stats
+        if better_seed(instance, seed, found.plan):
+            seed, seed_from = found.plan, SEED_FROM
     if formulation == "stations":
         from milp_opacity.solvers.stations import solve_stations
 
@@ -173,6 +186,8 @@ def solve_milp(
         result.wall_time = time.perf_counter() - t_start
         return result
     result.stats["set_relaxation"] = relaxation or None
+    if seed_stats is not None:
+        result.stats["reference_seed"] = seed_stats
     if floor is not None and floor > j_star:  # a global lower bound above J* (the set model's, see sequence_floor)
         j_star = floor
     pmax = max_period if max_period is not None else max(default_max_period(instance), int(j_star))
