@@ -39,3 +39,11 @@ def test_the_search_keeps_to_its_share_of_the_time(case_study: mo.Instance) -> N
 def test_the_set_model_is_not_seeded(case_study: mo.Instance) -> None:
     r = mo.solve(case_study, price_of_opacity=False)
     assert "reference_seed" not in r.stats and r.status is mo.Status.OPTIMAL
+
+
+def test_a_seed_past_the_users_period_bound_replaces_nothing(case_study: mo.Instance) -> None:
+    inst = case_study.with_options(observation="sequence")
+    plan = sequence_seed.reference_seed(inst, None, time.perf_counter()).plan
+    assert plan is not None and plan.period == 8
+    assert sequence_seed.better_seed(inst, None, plan) and sequence_seed.better_seed(inst, None, plan, 8)
+    assert not sequence_seed.better_seed(inst, None, plan, 7) and not sequence_seed.better_seed(inst, plan, plan)

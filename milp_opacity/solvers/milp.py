@@ -159,7 +159,7 @@ def solve_milp(
 
         found = bounded_seed(instance, time_limit, t_start)
         seed_stats = found.stats
-        if better_seed(instance, seed, found.plan):
+        if better_seed(instance, seed, found.plan, max_period):
             seed, seed_from = found.plan, SEED_FROM
     if formulation == "stations":
         from milp_opacity.solvers.stations import solve_stations

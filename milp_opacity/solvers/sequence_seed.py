@@ -63,6 +63,9 @@ def reference_seed(instance: Instance, time_limit: float | None, t_start: float)
     return ReferenceSeed(plan, stats)
 
 
-def better_seed(instance: Instance, seed: Plan | None, candidate: Plan | None) -> bool:
-    """Does ``candidate`` beat ``seed`` (objective order: J_rho, then P, then the prefix cost)?"""
-    return candidate is not None and (seed is None or plan_key(instance, candidate) < plan_key(instance, seed))
+def better_seed(instance: Instance, seed: Plan | None, candidate: Plan | None, max_period: int | None = None) -> bool:
+    """Does ``candidate`` beat ``seed`` (objective order: J_rho, then P, then the prefix cost) inside a user's
+    ``max_period`` (a seed outside it is not used, so it must not replace one inside)?"""
+    if candidate is None or (max_period is not None and candidate.period > max_period):
+        return False
+    return seed is None or plan_key(instance, candidate) < plan_key(instance, seed)
