@@ -225,3 +225,21 @@ def test_prefix_observation_forces_a_detour(model: str) -> None:
     assert p.rho.prefix[:2] == ("s0", "x") and "d0" not in p.rho.loop
     assert p.xi is not None and "d0" in p.xi.loop and p.k == 1
     assert r.J_star == 2  # unconstrained: s0 (hub P)^ω, no detour needed
+
+
+@pytest.mark.parametrize("prefix", [0, 1, 2, 3])
+def test_loops_are_enumerated_only_where_a_prefix_can_reach(prefix: int) -> None:
+    """Loops start only at states q0 reaches in ≤ max_prefix_steps transitions (elsewhere no run within the bounds
+    has them): the same runs, in the same order, as from the loops at every state."""
+    from milp_opacity.solvers import reference
+    from milp_opacity.ts.families import family
+
+    inst = family("gridmap_far", 10, 0)
+    near = reference._within_steps(inst, prefix)
+    assert inst.initial in near and len(near) < len(inst.states)
+    every = reference.primitive_loops(inst, 6)
+    assert reference.primitive_loops(inst, 6, starts=near) == {q: every[q] for q in inst.states if q in near}
+    expected = [Lasso((), loop) for loop in every[inst.initial]] + [
+        Lasso(pre, loop) for pre in reference.prefix_walks(inst, prefix) for s in inst.successors[pre[-1]]
+        for loop in every[s] if loop[-1] != pre[-1]]
+    assert list(enumerate_runs(inst, prefix, 6)) == expected

@@ -11,6 +11,9 @@ satisfaction with Spot.  The only shortcuts are provably safe ones:
   discarded before Spot is asked;
 * Spot is asked about *label words* in canonical form (primitive loop, shortest
   prefix), so runs with the same trace share one (cached) call;
+* loops are enumerated only from states ``q0`` reaches in at most
+  ``max_prefix_steps`` transitions, the only places a run within the bounds
+  can enter its loop;
 * candidate runs ``ρ`` are examined in objective order and the first opaque one
   is returned: everything after it is no better.  (So a time-out never has an
   incumbent, only the lower bound ``J`` of the candidate being examined.)
@@ -26,7 +29,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Hashable, Iterator
+from collections.abc import Callable, Hashable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -80,17 +83,20 @@ def _no_tick(kept: int) -> None:
     return None
 
 
-def primitive_loops(inst: Instance, max_loop_steps: int,
-                    tick: Callable[[int], None] = _no_tick) -> dict[str, list[tuple[str, ...]]]:
-    """For every state ``s``: the primitive closed walks ``(s, y1, …, y_{l-1})`` with ``l ≤ max_loop_steps``.
+def primitive_loops(inst: Instance, max_loop_steps: int, tick: Callable[[int], None] = _no_tick,
+                    starts: Iterable[str] | None = None) -> dict[str, list[tuple[str, ...]]]:
+    """For every state ``s`` of ``starts`` (default: every state): the primitive closed walks
+    ``(s, y1, …, y_{l-1})`` with ``l ≤ max_loop_steps``.
 
     ``tick(kept)`` is called every 1024 walks with the loops kept since its last call
     (the caller's time and memory limits).
     """
     succ = inst.successors
-    out: dict[str, list[tuple[str, ...]]] = {s: [] for s in inst.states}
+    wanted = None if starts is None else set(starts)
+    firsts = [q for q in inst.states if wanted is None or q in wanted]
+    out: dict[str, list[tuple[str, ...]]] = {s: [] for s in firsts}
     steps = kept = 0
-    for s in inst.states:
+    for s in firsts:
         stack: list[tuple[str, ...]] = [(s,)]
         while stack:
             walk = stack.pop()
@@ -127,7 +133,9 @@ def enumerate_runs(inst: Instance, max_prefix_steps: int, max_loop_steps: int,
     shortened (empty, or its last state differs from the loop's last state);
     see :func:`milp_opacity.runs.lasso.canonical`.
     """
-    loops = primitive_loops(inst, max_loop_steps, tick)
+    # a canonical loop starts where a prefix of at most max_prefix_steps states leads: only those starts
+    # (on a map, loops far from q0 are most of them, and none of them can be a run's loop within the bounds)
+    loops = primitive_loops(inst, max_loop_steps, tick, _within_steps(inst, max_prefix_steps))
     for loop in loops[inst.initial]:
         yield Lasso((), loop)
     for pre in prefix_walks(inst, max_prefix_steps):
@@ -136,6 +144,20 @@ def enumerate_runs(inst: Instance, max_prefix_steps: int, max_loop_steps: int,
             for loop in loops[s]:
                 if loop[-1] != last:
                     yield Lasso(pre, loop)
+
+
+def _within_steps(inst: Instance, steps: int) -> set[str]:
+    """The states ``q0`` reaches in at most ``steps`` transitions (where a loop after such a prefix can start)."""
+    seen, frontier = {inst.initial}, [inst.initial]
+    for _ in range(steps):
+        nxt = []
+        for q in frontier:
+            for t in inst.successors[q]:
+                if t not in seen:
+                    seen.add(t)
+                    nxt.append(t)
+        frontier = nxt
+    return seen
 
 
 def _label_word(inst: Instance, lasso: Lasso) -> ObsWord:
