@@ -152,15 +152,11 @@ def solve_milp(
             floor, relaxation, seed, seed_from = got.floor, got.stats, got.seed, got.seed_from
             station_oracle, key_floor = got.decoy_oracle, got.key_floor
     seed_stats: dict[str, Any] | None = None
-    if reference_seed and instance.observation == "sequence" and formulation != "stations" and (
-            seed is None or floor is None or seed.J_rho > floor):  # a seed at the floor cannot be beaten on J
-        from milp_opacity.solvers.sequence_seed import SEED_FROM, better_seed
-        from milp_opacity.solvers.sequence_seed import reference_seed as bounded_seed
+    if reference_seed and instance.observation == "sequence":
+        from milp_opacity.solvers.sequence_seed import offer_reference_seed
 
-        found = bounded_seed(instance, time_limit, t_start)
-        seed_stats = found.stats
-        if better_seed(instance, seed, found.plan, max_period):
-            seed, seed_from = found.plan, SEED_FROM
+        seed, seed_from, seed_stats = offer_reference_seed(instance, seed, seed_from, floor, max_period, time_limit,
+                                                           t_start)
     if formulation == "stations":
         from milp_opacity.solvers.stations import solve_stations
 

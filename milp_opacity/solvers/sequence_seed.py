@@ -69,3 +69,16 @@ def better_seed(instance: Instance, seed: Plan | None, candidate: Plan | None, m
     if candidate is None or (max_period is not None and candidate.period > max_period):
         return False
     return seed is None or plan_key(instance, candidate) < plan_key(instance, seed)
+
+
+def offer_reference_seed(instance: Instance, seed: Plan | None, seed_from: str, floor: float | None,
+                         max_period: int | None, time_limit: float | None,
+                         t_start: float) -> tuple[Plan | None, str, dict[str, Any] | None]:
+    """The lazy engine's seed after the search: its plan if better (``seed``, its origin, and the search's stats;
+    no search, ``None`` stats, when ``seed`` already sits at the global lower bound ``floor``: no plan beats its J)."""
+    if seed is not None and floor is not None and seed.J_rho <= floor:
+        return seed, seed_from, None
+    found = reference_seed(instance, time_limit, t_start)
+    if better_seed(instance, seed, found.plan, max_period):
+        return found.plan, SEED_FROM, found.stats
+    return seed, seed_from, found.stats
