@@ -33,6 +33,8 @@ from collections.abc import Callable, Hashable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import networkx as nx
+
 from milp_opacity import limits
 from milp_opacity.buchi.translate import accepts_lasso
 from milp_opacity.errors import OptionError
@@ -148,16 +150,7 @@ def enumerate_runs(inst: Instance, max_prefix_steps: int, max_loop_steps: int,
 
 def _within_steps(inst: Instance, steps: int) -> set[str]:
     """The states ``q0`` reaches in at most ``steps`` transitions (where a loop after such a prefix can start)."""
-    seen, frontier = {inst.initial}, [inst.initial]
-    for _ in range(steps):
-        nxt = []
-        for q in frontier:
-            for t in inst.successors[q]:
-                if t not in seen:
-                    seen.add(t)
-                    nxt.append(t)
-        frontier = nxt
-    return seen
+    return set(nx.single_source_shortest_path_length(inst.graph(), inst.initial, cutoff=steps))
 
 
 def _label_word(inst: Instance, lasso: Lasso) -> ObsWord:

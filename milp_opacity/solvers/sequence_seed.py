@@ -47,8 +47,8 @@ def reference_seed(instance: Instance, time_limit: float | None, t_start: float)
     """The bounded reference's plan for ``instance`` (sequence model), certified, within its small budget."""
     from milp_opacity.solvers.reference import solve_reference
 
-    left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
-    budget = SEED_CAP if left is None else min(SEED_CAP, SEED_SHARE * float(time_limit or 0), 0.5 * left)
+    budget = SEED_CAP if time_limit is None else min(
+        SEED_CAP, SEED_SHARE * time_limit, 0.5 * (time_limit - (time.perf_counter() - t_start)))
     if budget < 0.05:
         return ReferenceSeed(stats={"skipped": "no time left"})
     t0 = time.perf_counter()
