@@ -395,3 +395,48 @@ def test_hash_collisions_cost_time_not_correctness(seed: int, monkeypatch: pytes
 @pytest.mark.parametrize("seed", range(250, 1250))
 def test_weights_match_brute_force_sweep(seed: int) -> None:
     test_weights_match_brute_force(seed)
+
+
+def _naive_rows(n: int, arcs: list[tuple[int, int, int]], injections: dict[int, list[int]], cap: int,
+                upto: int) -> list[list[int]]:
+    """``X_s(v) = min(cap, Σ_{(u, v, w)} X_{s-w}(u) + [v ∈ I_s])``, one row at a time, in plain Python."""
+    rows: list[list[int]] = []
+    for s in range(upto + 1):
+        row = [0] * n
+        for u, v, w in arcs:
+            if s >= w:
+                row[v] += rows[s - w][u]
+        for v in injections.get(s, ()):
+            row[v] += 1
+        rows.append([min(cap, x) for x in row])
+    return rows
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_heavy_arcs_are_computed_in_batches_exactly(seed: int) -> None:
+    """Arcs weighing ≥ ``lo`` let ``run`` compute ``lo`` rows per sparse product; every row, the certificate's
+    start and period, and the rows it implies far past the horizon equal the one-row-at-a-time recurrence."""
+    rng = random.Random(7_000 + seed)
+    n = rng.randint(1, 9)
+    lo = rng.choice((1, 2, 5, 17, 40))
+    arcs = [(rng.randrange(n), rng.randrange(n), rng.randint(lo, lo + rng.choice((0, 3, 25))))
+            for _ in range(rng.randint(1, 3 * n))]
+    injections = {s: sorted({rng.randrange(n) for _ in range(rng.randint(1, 2))}) for s in rng.sample(range(60), 3)}
+    cap = rng.choice((1, 2))
+    system = recurrence.System(n, np.array([a[0] for a in arcs]), np.array([a[1] for a in arcs]),
+                               np.array([a[2] for a in arcs]), {s: np.array(v) for s, v in injections.items()})
+    got = recurrence.run(system, cap, 50_000, 1 << 26)
+    assert got.certified and got.stopped_by is None
+    upto = got.horizon + 3 * got.period + 200
+    ref = _naive_rows(n, arcs, injections, cap, upto)
+    assert all(got.value(v, s) == ref[s][v] for s in range(upto + 1) for v in range(n))
+    assert not got.hist[got.pad + got.horizon + 1:].any()  # nothing stored past the horizon
+    for limit in (0, lo // 2, lo + 1):  # a limit inside a batch stops at the limit, exact up to it
+        short = recurrence.run(system, cap, limit, 1 << 26)
+        if not short.certified:
+            assert short.horizon == limit and short.stopped_by == "limit"
+        assert all(short.value(v, s) == ref[s][v] for s in range(short.horizon + 1) for v in range(n))
+    row_bytes = cap * ((n + 7) // 8)
+    tight = recurrence.run(system, cap, 50_000, (system.order + 3) * row_bytes)  # the memory cap inside a batch
+    assert tight.certified or tight.stopped_by == "memory"
+    assert all(tight.value(v, s) == ref[s][v] for s in range(min(tight.horizon, upto) + 1) for v in range(n))

@@ -17,7 +17,9 @@ The windows range over a finite set, so a repeat always exists; ``limit`` only b
 Rows are stored packed (``c`` bit planes of ``⌈N/8⌉`` bytes), windows found again through a
 polynomial rolling hash of the rows and **verified byte for byte** before being trusted (a hash
 collision can cost time, never correctness).  One sparse matrix ``M`` with a column block per
-distinct weight turns a step into one sparse mat-vec over the gathered rows ``X_{s-w}``.
+distinct weight turns a step into one sparse product over the gathered rows ``X_{s-w}``; rows are
+computed in batches of up to the least arc weight ``w₀`` (row ``s + j``, ``j < w₀``, reads only rows
+before ``s``), so a station graph whose arcs weigh hundreds costs one product per hundreds of rows.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import scipy.sparse as sp
 from milp_opacity.errors import PeriodSetTooLarge, ReductionError
 
 _MOD = (1 << 61) - 1
+_BATCH_VALUES = 1 << 22  # unpacked values one batch of rows may gather
 _BASE = 1_000_003
 
 
@@ -103,25 +106,30 @@ class Run:
         return np.minimum(out, self.cap)
 
 
-def _step(system: System, hist: np.ndarray, pad: int, s: int, cap: int) -> np.ndarray:
-    """Row ``X_s`` (unpacked values) from the stored earlier rows."""
+def _steps(system: System, hist: np.ndarray, pad: int, s: int, count: int, cap: int) -> np.ndarray:
+    """Rows ``X_s … X_{s+count-1}`` (unpacked values, one row per line) from the stored earlier rows.
+
+    Needs ``count ≤`` the least arc weight: then every row of the batch reads only rows before ``s``, so a
+    station graph whose arcs weigh hundreds takes one sparse product per hundreds of rows, not one per row."""
     n = system.n
     if system.weights.size:
-        rows = hist[pad + s - system.weights]
+        idx = pad + s + np.arange(count)[:, None] - system.weights[None, :]
+        rows = hist[idx.reshape(-1)]
         vals = np.unpackbits(rows.reshape(-1, (n + 7) // 8), axis=1, count=n, bitorder="little")
-        if cap > 1:
-            vals = vals.reshape(system.weights.size, cap, n).sum(axis=1, dtype=np.int32)
-        y = system.matrix @ vals.reshape(-1)
+        vals = vals.reshape(count, system.weights.size, cap, n).sum(axis=2, dtype=np.int32)
+        y = np.asarray(system.matrix @ vals.reshape(count, -1).T).T
     else:
-        y = np.zeros(n, dtype=np.int64)
-    inj = system.injections.get(s)
-    if inj is not None:
-        np.add.at(y, inj, 1)
+        y = np.zeros((count, n), dtype=np.int64)
+    for j in range(count):
+        inj = system.injections.get(s + j)
+        if inj is not None:
+            np.add.at(y[j], inj, 1)
     return np.minimum(y, cap)
 
 
 def _pack(values: np.ndarray, cap: int) -> np.ndarray:
-    return np.concatenate([np.packbits(values >= k, bitorder="little") for k in range(1, cap + 1)])
+    """Rows of values (one per line) as packed rows: ``cap`` bit planes each."""
+    return np.concatenate([np.packbits(values >= k, axis=-1, bitorder="little") for k in range(1, cap + 1)], axis=-1)
 
 
 def _row_hash(packed: np.ndarray) -> int:
@@ -145,21 +153,28 @@ def run(system: System, cap: int, limit: int, max_bytes: int) -> Run:
     for _ in range(pad):
         h = (h * _BASE + zero_hash) % _MOD
     seen: dict[int, list[int]] = {}
-    for s in range(limit + 1):
+    least = int(system.weights[0]) if system.weights.size else limit + 1
+    batch = max(1, min(least, _BATCH_VALUES // max(1, system.weights.size * cap * n)))
+    s = 0
+    while s <= limit:
         if pad + s >= hist.shape[0]:
             grown = min(2 * hist.shape[0], pad + limit + 1, fits)
             if grown <= hist.shape[0]:
                 return Run(system, cap, hist, s - 1, False, stopped_by="memory")
             hist = np.concatenate([hist, np.zeros((grown - hist.shape[0], row_bytes), dtype=np.uint8)])
-        packed = _pack(_step(system, hist, pad, s, cap), cap)
-        hist[pad + s] = packed
-        rh = _row_hash(packed)
-        row_hash.append(rh)
-        h = ((h - row_hash[s] * oldest) * _BASE + rh) % _MOD  # drop X_{s-W}, append X_s
-        if s < system.last_injection:
-            continue
-        for m in seen.get(h, ()):
-            if np.array_equal(hist[m + 1: m + pad + 1], hist[s + 1: s + pad + 1]):
-                return Run(system, cap, hist, s, True, start=m - pad + 1, period=s - m)
-        seen.setdefault(h, []).append(s)
+        count = min(batch, limit + 1 - s, hist.shape[0] - pad - s)
+        rows = _pack(_steps(system, hist, pad, s, count, cap), cap)
+        hist[pad + s: pad + s + count] = rows
+        for t in range(s, s + count):
+            rh = _row_hash(rows[t - s])
+            row_hash.append(rh)
+            h = ((h - row_hash[t] * oldest) * _BASE + rh) % _MOD  # drop X_{t-W}, append X_t
+            if t < system.last_injection:
+                continue
+            for m in seen.get(h, ()):
+                if np.array_equal(hist[m + 1: m + pad + 1], hist[t + 1: t + pad + 1]):
+                    hist[pad + t + 1: pad + s + count] = 0  # the batch's rows past the horizon
+                    return Run(system, cap, hist, t, True, start=m - pad + 1, period=t - m)
+            seen.setdefault(h, []).append(t)
+        s += count
     return Run(system, cap, hist, limit, False, stopped_by="limit")

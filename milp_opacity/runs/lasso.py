@@ -52,13 +52,26 @@ class Lasso:
         return (pre + " " if pre else "") + "(" + " ".join(self.loop) + ")^ω"
 
 
+def _border_lengths(seq: Sequence[Any]) -> list[int]:
+    """Knuth–Morris–Pratt failure function: ``out[i]`` = the longest proper border of ``seq[: i + 1]``."""
+    out = [0] * len(seq)
+    k = 0
+    for i in range(1, len(seq)):
+        while k and seq[i] != seq[k]:
+            k = out[k - 1]
+        if seq[i] == seq[k]:
+            k += 1
+        out[i] = k
+    return out
+
+
 def primitive_root_length(seq: Sequence[Any]) -> int:
-    """Smallest ``d`` with ``seq == z^(len/d)`` for ``z = seq[:d]``."""
+    """Smallest ``d`` with ``seq == z^(len/d)`` for ``z = seq[:d]`` (linear time: ``n - border`` if it divides ``n``)."""
     n = len(seq)
-    for d in range(1, n + 1):
-        if n % d == 0 and all(seq[i] == seq[i % d] for i in range(n)):
-            return d
-    return n
+    if n == 0:
+        return 0
+    d = n - _border_lengths(seq)[-1]
+    return d if n % d == 0 else n
 
 
 def canonical(lasso: Lasso) -> Lasso:
@@ -68,16 +81,27 @@ def canonical(lasso: Lasso) -> Lasso:
     """
     loop = list(lasso.loop[: primitive_root_length(lasso.loop)])
     prefix = list(lasso.prefix)
-    while prefix and prefix[-1] == loop[-1]:
-        loop = [loop[-1]] + loop[:-1]
-        prefix.pop()
-    return Lasso(prefix, loop)
+    if not loop:
+        return Lasso(prefix, loop)
+    back = 0  # prefix states that the loop, rotated back by as many, absorbs
+    while back < len(prefix) and prefix[-1 - back] == loop[-1 - back % len(loop)]:
+        back += 1
+    shift = back % len(loop)
+    return Lasso(prefix[: len(prefix) - back], loop[-shift:] + loop[:-shift] if shift else loop)
 
 
 def rotations_equal(a: Sequence[Any], b: Sequence[Any]) -> bool:
+    """Is ``b`` a rotation of ``a``?  (``b`` occurs in ``a·a``: a linear-time search with ``b``'s borders.)"""
     if len(a) != len(b):
         return False
     if not a:
         return True
-    doubled = list(a) + list(a)
-    return any(doubled[i : i + len(b)] == list(b) for i in range(len(a)))
+    borders, k = _border_lengths(b), 0
+    for x in list(a) + list(a)[:-1]:
+        while k and x != b[k]:
+            k = borders[k - 1]
+        if x == b[k]:
+            k += 1
+            if k == len(b):
+                return True
+    return False
