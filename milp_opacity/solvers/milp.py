@@ -28,6 +28,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from dataclasses import dataclass, field
 from typing import Any
 
 import pyomo.environ as pyo
@@ -131,32 +132,20 @@ def solve_milp(
     t_start = time.perf_counter()
     _check_options(instance, max_period, max_gap, max_iterations, connectivity, formulation)
     check_model_path(write_model)
-    fallback = ""
-    floor: float | None = None
-    relaxation: dict[str, Any] = {}
-    seed: Plan | None = None
-    seed_from = ""
-    station_oracle: DecoyOracle | None = None
-    key_floor: tuple[int, int] | None = None
+    pre = _Prelude()
     if formulation == "stations" and instance.observation != "set":
         formulation = "lazy"  # the station engine encodes the set observation model: a relaxation of this one
         if set_relaxation:
-            from milp_opacity.solvers.sequence_floor import set_relaxation as relax
-
-            got = relax(instance, solver=solver, time_limit=time_limit, threads=threads, verbose=verbose,
-                        max_iterations=max_iterations, decode_budget=decode_budget)
-            if got.result is not None and (max_period is None or got.result.plan is None
-                                           or got.result.plan.period <= max_period):
-                got.result.wall_time = time.perf_counter() - t_start
-                return got.result  # (an optimum past the user's max_period is not the answer within it)
-            floor, relaxation, seed, seed_from = got.floor, got.stats, got.seed, got.seed_from
-            station_oracle, key_floor = got.decoy_oracle, got.key_floor
-    seed_stats: dict[str, Any] | None = None
+            pre = _step_zero(instance, solver, time_limit, threads, verbose, max_iterations, decode_budget,
+                             max_period, t_start)
+            if pre.answer is not None:
+                return pre.answer
     if reference_seed and instance.observation == "sequence":
         from milp_opacity.solvers.sequence_seed import offer_reference_seed
 
-        seed, seed_from, seed_stats = offer_reference_seed(instance, seed, seed_from, floor, max_period, time_limit,
-                                                           t_start)
+        pre.seed, pre.seed_from, pre.seed_stats = offer_reference_seed(instance, pre.seed, pre.seed_from, pre.floor,
+                                                                       max_period, time_limit, t_start)
+    fallback = ""
     if formulation == "stations":
         from milp_opacity.solvers.stations import solve_stations
 
@@ -169,7 +158,54 @@ def solve_milp(
             log.info(fallback)
             formulation = "lazy"
     opt = make_solver(solver, time_limit=time_limit, mip_gap=mip_gap, threads=threads, verbose=verbose)
+    result = _lazy_engine(instance, pre, opt, t_start, solver=solver, time_limit=time_limit, mip_gap=mip_gap,
+                          verbose=verbose, max_period=max_period, max_gap=max_gap, max_iterations=max_iterations,
+                          decode_budget=decode_budget, write_model=write_model, decoy_clocks=decoy_clocks,
+                          formulation=formulation, connectivity=connectivity,
+                          split_multiplicity=split_multiplicity, rho_layers=rho_layers)
+    if set_relaxation and instance.observation == "sequence":
+        from milp_opacity.solvers.sequence_floor import letter_sync_after
 
+        letter_sync_after(instance, result, t_start, time_limit)
+    if fallback:
+        result.message = fallback + ("; " + result.message if result.message else "")
+    return result
+
+
+@dataclass
+class _Prelude:
+    """What step 0 of the sequence model hands the lazy engine (docs/formulation.md, "The sequence model")."""
+
+    floor: float | None = None  # a global lower bound on J_rho
+    relaxation: dict[str, Any] = field(default_factory=dict)  # stats["set_relaxation"]
+    seed: Plan | None = None  # a certified sequence-opaque plan: the first incumbent
+    seed_from: str = ""
+    station_oracle: DecoyOracle | None = None
+    key_floor: tuple[int, int] | None = None
+    seed_stats: dict[str, Any] | None = None  # stats["reference_seed"]
+    answer: Result | None = None  # a global answer: returned as it is
+
+
+def _step_zero(instance: Instance, solver: str, time_limit: float | None, threads: int | None, verbose: bool,
+               max_iterations: int, decode_budget: int, max_period: int | None, t_start: float) -> _Prelude:
+    """The set model (and its bigram lift) as a relaxation of the sequence model: an answer, or what bounds one."""
+    from milp_opacity.solvers.sequence_floor import set_relaxation as relax
+
+    got = relax(instance, solver=solver, time_limit=time_limit, threads=threads, verbose=verbose,
+                max_iterations=max_iterations, decode_budget=decode_budget)
+    if got.result is not None and (max_period is None or got.result.plan is None
+                                   or got.result.plan.period <= max_period):
+        got.result.wall_time = time.perf_counter() - t_start
+        return _Prelude(answer=got.result)  # (an optimum past the user's max_period is not the answer within it)
+    return _Prelude(got.floor, got.stats, got.seed, got.seed_from, got.decoy_oracle, got.key_floor)
+
+
+def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *, solver: str,
+                 time_limit: float | None, mip_gap: float, verbose: bool, max_period: int | None,
+                 max_gap: int | None, max_iterations: int, decode_budget: int, write_model: str | None,
+                 decoy_clocks: bool, formulation: str, connectivity: str, split_multiplicity: bool,
+                 rho_layers: bool) -> Result:
+    """The ρ master with its period and clock levels and the exact decoy oracle (formulations lazy and others)."""
     from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     base = solve_unconstrained(instance)
@@ -181,11 +217,11 @@ def solve_milp(
         result.message = "no run satisfies φ ∧ GF π at all (" + (base.message or "unconstrained planner") + ")"
         result.wall_time = time.perf_counter() - t_start
         return result
-    result.stats["set_relaxation"] = relaxation or None
-    if seed_stats is not None:
-        result.stats["reference_seed"] = seed_stats
-    if floor is not None and floor > j_star:  # a global lower bound above J* (the set model's, see sequence_floor)
-        j_star = floor
+    result.stats["set_relaxation"] = pre.relaxation or None
+    if pre.seed_stats is not None:
+        result.stats["reference_seed"] = pre.seed_stats
+    if pre.floor is not None and pre.floor > j_star:  # a global lower bound above J* (the set model's)
+        j_star = pre.floor
     pmax = max_period if max_period is not None else max(default_max_period(instance), int(j_star))
     adaptive = max_period is None and time_limit is not None  # raise the period bound while time allows
     prod = build_product(instance, instance.mission)
@@ -195,24 +231,18 @@ def solve_milp(
                   min(pmax, max_gap) if max_gap is not None else pmax, opt, solver, verbose, t_start, time_limit,
                   max_iterations, decode_budget, formulation, decoy_clocks, split_multiplicity, rho_layers,
                   write_model, _State())
-    eng.station_oracle, eng.key_floor = station_oracle, key_floor
+    eng.station_oracle, eng.key_floor = pre.station_oracle, pre.key_floor
     result.stats["product"] = prod.sizes()
     result.stats["xi_graph"] = {"nodes": xi_graph.num_nodes, "edges": xi_graph.num_edges}
     if formulation != "monolithic":
         _attach_oracle(eng)
     # the set relaxation's best sequence-opaque plan starts the search, unless it lies outside a user's bound
-    seed = seed if seed is not None and (max_period is None or seed.period <= max_period) else None
-    srch = _search_levels(eng, result, adaptive, max_gap, seed, seed_from)
+    seed = pre.seed if pre.seed is not None and (max_period is None or pre.seed.period <= max_period) else None
+    srch = _search_levels(eng, result, adaptive, max_gap, seed, pre.seed_from)
     _report(eng, srch, result, mip_gap, max_gap)
     if seed is not None and result.plan is not None and (result.plan.J_rho, result.plan.period) == (
             seed.J_rho, seed.period):
-        result.message = f"plan: {seed_from}" + ("; " + result.message if result.message else "")
-    if set_relaxation and instance.observation == "sequence":
-        from milp_opacity.solvers.sequence_floor import letter_sync_after
-
-        letter_sync_after(instance, result, t_start, time_limit)
-    if fallback:
-        result.message = fallback + ("; " + result.message if result.message else "")
+        result.message = f"plan: {pre.seed_from}" + ("; " + result.message if result.message else "")
     return result
 
 

@@ -194,49 +194,85 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         out.result = res
         stats.update(outcome=f"infeasible for every period ({model})", time=round(time.perf_counter() - t0, 3))
         return True
+    ctx = _StageContext(instance, out, model, lift, back, solver, threads, budget, t0, stats)
     if r.status is Status.OPTIMAL and r.plan is not None:
-        out.floor = max(out.floor or 0, r.plan.J_rho)
-        if not r.bounds:  # a global optimum: no opaque plan of the relaxation, hence of this model, has a smaller key
-            key = (int(r.plan.J_rho), int(r.plan.period))
-            out.key_floor = key if out.key_floor is None else max(out.key_floor, key)
-        assert r.plan.xi is not None and r.plan.gamma is not None
-        found = build_plan(instance, back(r.plan.rho), back(r.plan.xi), r.plan.gamma)
-        best = out.own_decoy
-        if best is not None and (best.J_rho, best.period) == (r.plan.J_rho, r.plan.period):
-            plan: Plan | None = best  # a run that is its own decoy with the relaxation's optimum key
-        else:
-            plan = _sequence_opaque(instance, found, solver, threads, min(budget, time.perf_counter() - t0 + WORD_CAP), t0)
-        if plan is not None:
-            res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=solver,
-                         J_star=r.J_star, plan=plan, objective=plan.J_rho, bound=plan.J_rho, gap=0.0)
-            res.message = (f"the {model}'s optimum (proven for every period) has a decoy with its word: it is the "
-                           "sequence optimum too (a sequence-opaque run is opaque to that model with the same key"
-                           + ("" if lift is None else "; docs/formulation.md, step 0 (e)") + ")")
-            tie = dict(r.stats.get("tie_breaks", {}))
-            if tie:  # the relaxation's prefix claim covers this plan only if its prefix costs the same (or 0)
-                if plan.prefix_cost != 0 and (tie.get("prefix_cost") != "proven" or lift is not None
-                                              or plan.prefix_cost != r.plan.prefix_cost):
-                    tie["prefix_cost"] = ("the plan's own prefix; a cheaper prefix showing the same word may exist: "
-                                          "not proven minimal (docs/semantics.md)")
-                res.stats["tie_breaks"] = tie
-            out.result = res
-            stats.update(outcome="sequence optimum = " + ("set" if lift is None else "bigram set model") + " optimum",
-                         time=round(time.perf_counter() - t0, 3))
+        if _from_optimum(ctx, r):
             return True
-        stats["outcome"] = f"global lower bound J_rho ≥ {out.floor} ({model} optimum; its rho shows no decoy's word)"
     else:
-        if r.bound is not None and r.bound > (out.floor or 0):
-            out.floor = r.bound
-        stats["outcome"] = f"{model} {r.status.value}: lower bound {out.floor}"
-        if r.plan is not None and r.plan.xi is not None and r.plan.gamma is not None:
-            # not a proof, but a plan: if its rho has a decoy with its word, it is a sequence-opaque plan to start from
-            found = build_plan(instance, back(r.plan.rho), back(r.plan.xi), r.plan.gamma)
-            plan = _sequence_opaque(instance, found, solver, threads, min(budget, time.perf_counter() - t0 + WORD_CAP),
-                                    t0)
-            if plan is not None and _offer_seed(instance, out, plan, f"the {model}'s plan, with a decoy showing its word"):
-                stats["word_decoy_plan"] = {"J_rho": plan.J_rho, "period": plan.period}
+        _from_bounded(ctx, r)
     stats["time"] = round(time.perf_counter() - t0, 3)
     return False
+
+
+@dataclass
+class _StageContext:
+    """One stage's inputs, shared by the functions that read its station-engine result."""
+
+    instance: Instance
+    out: SetRelaxation
+    model: str  # "set model" or "bigram set model", for messages
+    lift: HistoryLift | None
+    back: Callable[[Lasso], Lasso]  # a relaxation's run as a run of the instance
+    solver: str
+    threads: int | None
+    budget: float
+    t0: float
+    stats: dict[str, Any]
+
+    def word_decoy(self, r: Result) -> Plan | None:
+        """The relaxation's plan, projected: sequence-opaque if its rho has a decoy showing its word, else None."""
+        assert r.plan is not None and r.plan.xi is not None and r.plan.gamma is not None
+        found = build_plan(self.instance, self.back(r.plan.rho), self.back(r.plan.xi), r.plan.gamma)
+        return _sequence_opaque(self.instance, found, self.solver, self.threads,
+                                min(self.budget, time.perf_counter() - self.t0 + WORD_CAP), self.t0)
+
+
+def _from_optimum(ctx: _StageContext, r: Result) -> bool:
+    """A relaxation optimum: a floor (and a key floor if global); the answer if its rho has a word decoy."""
+    out, lift, model = ctx.out, ctx.lift, ctx.model
+    assert r.plan is not None
+    out.floor = max(out.floor or 0, r.plan.J_rho)
+    if not r.bounds:  # a global optimum: no opaque plan of the relaxation, hence of this model, has a smaller key
+        key = (int(r.plan.J_rho), int(r.plan.period))
+        out.key_floor = key if out.key_floor is None else max(out.key_floor, key)
+    best = out.own_decoy
+    if best is not None and (best.J_rho, best.period) == (r.plan.J_rho, r.plan.period):
+        plan: Plan | None = best  # a run that is its own decoy with the relaxation's optimum key
+    else:
+        plan = ctx.word_decoy(r)
+    if plan is None:
+        ctx.stats["outcome"] = f"global lower bound J_rho ≥ {out.floor} ({model} optimum; its rho shows no decoy's word)"
+        return False
+    res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=ctx.solver,
+                 J_star=r.J_star, plan=plan, objective=plan.J_rho, bound=plan.J_rho, gap=0.0)
+    res.message = (f"the {model}'s optimum (proven for every period) has a decoy with its word: it is the "
+                   "sequence optimum too (a sequence-opaque run is opaque to that model with the same key"
+                   + ("" if lift is None else "; docs/formulation.md, step 0 (e)") + ")")
+    tie = dict(r.stats.get("tie_breaks", {}))
+    if tie:  # the relaxation's prefix claim covers this plan only if its prefix costs the same (or 0)
+        if plan.prefix_cost != 0 and (tie.get("prefix_cost") != "proven" or lift is not None
+                                      or plan.prefix_cost != r.plan.prefix_cost):
+            tie["prefix_cost"] = ("the plan's own prefix; a cheaper prefix showing the same word may exist: "
+                                  "not proven minimal (docs/semantics.md)")
+        res.stats["tie_breaks"] = tie
+    out.result = res
+    ctx.stats.update(outcome="sequence optimum = " + ("set" if lift is None else "bigram set model") + " optimum",
+                     time=round(time.perf_counter() - ctx.t0, 3))
+    return True
+
+
+def _from_bounded(ctx: _StageContext, r: Result) -> None:
+    """A relaxation answer that is not a global optimum: its lower bound, and its plan as a seed if word-opaque."""
+    out = ctx.out
+    if r.bound is not None and r.bound > (out.floor or 0):
+        out.floor = r.bound
+    ctx.stats["outcome"] = f"{ctx.model} {r.status.value}: lower bound {out.floor}"
+    if r.plan is not None and r.plan.xi is not None and r.plan.gamma is not None:
+        # not a proof, but a plan: if its rho has a decoy with its word, it is a sequence-opaque plan to start from
+        plan = ctx.word_decoy(r)
+        if plan is not None and _offer_seed(ctx.instance, out, plan, f"the {ctx.model}'s plan, with a decoy showing "
+                                                                     "its word"):
+            ctx.stats["word_decoy_plan"] = {"J_rho": plan.J_rho, "period": plan.period}
 
 
 def _key(plan: Plan) -> list[int]:

@@ -27,17 +27,16 @@ from milp_opacity.certify.checker import certify, certify_loop_counted
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.reduce.decoys import DecoySets
 from milp_opacity.reduce.event_search import EventGraph
-from milp_opacity.reduce.periods import UPSet
-from milp_opacity.reduce.prefixes import station_prefixes
-from milp_opacity.reduce.segments import RhoLoops, SegmentGraph
+from milp_opacity.reduce.prefixes import StationPrefixes, station_prefixes
+from milp_opacity.reduce.segments import SegmentGraph
 from milp_opacity.reduce.stations import StationGraph, build_station_graph
-from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Result, Status, Termination
-from milp_opacity.solvers.station_milp import cheapest_by_milp, final_level_by_milp
-from milp_opacity.solvers.station_oracle import Answer, DecoyOracle, ExactFallback
+from milp_opacity.solvers.station_levels import Level, lexicographic_search, more_beyond, scan_periods
+from milp_opacity.solvers.station_milp import final_level_by_milp
+from milp_opacity.solvers.station_oracle import DecoyOracle, ExactFallback
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.stations")
@@ -57,21 +56,6 @@ def station_horizon(sg: StationGraph, j_star: int) -> int:
 
 
 @dataclass
-class _Level:
-    """One value ``λ`` of ``J_ρ`` searched: how far its candidate periods were decided."""
-
-    lam: int
-    upto: float = 0.0  # every candidate period ≤ upto was decided "no plan" (inf: every period)
-    plan_period: int | None = None
-    checked: int = 0
-    sets: dict[str, str] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"lambda": self.lam, "refuted_up_to": "every period" if math.isinf(self.upto) else self.upto,
-                "plan_period": self.plan_period, "checked": self.checked, "candidate_sets": self.sets}
-
-
-@dataclass
 class _Run:
     """One solve's shared state."""
 
@@ -88,7 +72,7 @@ class _Run:
     decoy_upto: float = 0.0  # decoy existence: no decoy with a period ≤ this (when no plan was found)
     undecided: list[str] = field(default_factory=list)
     stopped: Termination | None = None
-    levels: list[_Level] = field(default_factory=list)
+    levels: list[Level] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
     cert_failed: bool = False  # a plan failed its certificate: no proof of anything is claimed
     own_decoys: list[Plan] = field(default_factory=list)  # decoys offered as their own plans (rho = xi)
@@ -199,20 +183,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
         result.wall_time = time.perf_counter() - t0
         return result
     tb = time.perf_counter()
-    deadline = limits.current()
-    aut = buchi(instance.mission)
-    deadline.check("automaton")
-    sg = build_station_graph(instance, aut)
-    deadline.check("station reduction")
-    names = sorted(instance.observable)  # type: ignore[arg-type]
-    obs_bits = [sum(1 << names.index(a) for a in instance.observed(q)) for q in sg.stations]
-    hidden_bits = sum(1 << names.index(a) for a in prefix_hidden)
-    prefixes = station_prefixes(sg, [b & ~hidden_bits for b in obs_bits])
-    pis = [i for i, q in enumerate(sg.stations) if instance.optimize in instance.label(q)]
-    decoys = DecoySets(sg, prefixes, obs_bits, pis, list(instance.decoys))  # type: ignore[arg-type]
-    deadline.check("decoy period sets")
-    segs = SegmentGraph(sg, obs_bits, pis)
-    deadline.check("segment sets")
+    sg, names, obs_bits, prefixes, decoys, segs = _reduce(instance, prefix_hidden)
     result.build_time = time.perf_counter() - tb
     horizon = station_horizon(sg, int(j_star))
     if max_period is not None:
@@ -245,7 +216,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
         if run.incumbent is None:
             _decoy_existence(run, observations)
         if run.incumbent is not None and run.stopped is None:
-            _lexicographic_search(run, segs, prefixes, observations, int(j_star))
+            lexicographic_search(run, segs, prefixes, observations, int(j_star))
         if run.incumbent is not None and not run.milp["solves"] and run.prefix_milp and not run.out_of_time():
             final_level_by_milp(run, segs, prefixes)
     except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent; report what is proven
@@ -253,6 +224,27 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
         result.stats["stopped_in"] = stop.phase if isinstance(stop, TimeLimitReached) else "interrupt"
     _report(result, run, j_star)
     return _finish(result, run, t0)
+
+
+def _reduce(instance: Instance, prefix_hidden: frozenset[str]) -> tuple[StationGraph, list[str], list[int],
+                                                                      StationPrefixes, DecoySets, SegmentGraph]:
+    """The map compressed to its stations: the station graph, what each station shows (bits over ``names``), the
+    prefix table, the decoys' period sets and the π-segment sets; every phase checks the active deadline."""
+    deadline = limits.current()
+    aut = buchi(instance.mission)
+    deadline.check("automaton")
+    sg = build_station_graph(instance, aut)
+    deadline.check("station reduction")
+    names = sorted(instance.observable)  # type: ignore[arg-type]
+    obs_bits = [sum(1 << names.index(a) for a in instance.observed(q)) for q in sg.stations]
+    hidden_bits = sum(1 << names.index(a) for a in prefix_hidden)
+    prefixes = station_prefixes(sg, [b & ~hidden_bits for b in obs_bits])
+    pis = [i for i, q in enumerate(sg.stations) if instance.optimize in instance.label(q)]
+    decoys = DecoySets(sg, prefixes, obs_bits, pis, list(instance.decoys))  # type: ignore[arg-type]
+    deadline.check("decoy period sets")
+    segs = SegmentGraph(sg, obs_bits, pis)
+    deadline.check("segment sets")
+    return sg, names, obs_bits, prefixes, decoys, segs
 
 
 def _gaps_rule_out_decoys(sg: StationGraph, obs_bits: list[int], segs: SegmentGraph, decoys: list[str]) -> str:
@@ -296,23 +288,6 @@ def _cheap_plans(run: _Run, rho_star: Plan | None, observations: list[int]) -> N
                 run.offer(build_plan(inst, rho_star.rho, ans.decoy, ans.gamma), "unconstrained optimum with a decoy")
 
 
-def _scan(sets: dict[int, UPSet], lo: int, hi: float) -> Any:
-    """Periods ``lo ≤ P ≤ hi`` in the union of ``sets``, ascending, with the observations holding them."""
-    p = lo
-    while True:
-        nxt = [(s.min_geq(p), e) for e, s in sets.items()]
-        nxt = [(q, e) for q, e in nxt if q is not None and q <= hi]
-        if not nxt:
-            return
-        q = min(x for x, _ in nxt)
-        yield q, [e for x, e in nxt if x == q]
-        p = q + 1
-
-
-def _more_beyond(sets: dict[int, UPSet], hi: float) -> bool:
-    return any(s.min_geq(int(hi) + 1) is not None for s in sets.values()) if not math.isinf(hi) else False
-
-
 def _decoy_existence(run: _Run, observations: list[int]) -> None:
     """No single-visit decoy: look for the least decoy of all, exactly, widening the horizon while time allows.
 
@@ -322,7 +297,7 @@ def _decoy_existence(run: _Run, observations: list[int]) -> None:
     sets = {e: run.oracle.upper_set(e) for e in observations}
     lo, first_open = 1, None
     while True:
-        for p, es in _scan(sets, lo, run.horizon):
+        for p, es in scan_periods(sets, lo, run.horizon):
             for e in es:
                 if run.out_of_time():
                     run.decoy_upto = p - 1 if first_open is None else first_open - 1
@@ -338,124 +313,13 @@ def _decoy_existence(run: _Run, observations: list[int]) -> None:
                     first_open = p if first_open is None else first_open
             if run.incumbent is not None:
                 return
-        if not _more_beyond(sets, run.horizon):
+        if not more_beyond(sets, run.horizon):
             run.decoy_upto = math.inf if first_open is None else first_open - 1
             return
         run.decoy_upto = run.horizon if first_open is None else first_open - 1
         lo = run.horizon + 1
         if not run.widen():
             return
-
-
-@dataclass
-class _LevelSearch:
-    """A level's candidate sets and where its scan stands (levels are resumed when the horizon grows)."""
-
-    level: _Level
-    loops: RhoLoops
-    sets: dict[int, UPSet]
-    next_p: int = 1
-    first_open: int | None = None
-    done: bool = False  # every candidate decided (or a plan found)
-
-
-def _lexicographic_search(run: _Run, segs: SegmentGraph, prefixes: Any, observations: list[int],
-                          j_star: int) -> None:
-    """Walk ``λ`` (candidate values of ``J_ρ``) upwards and, at each, its candidate periods upwards, one search
-    horizon at a time: every level below the incumbent's ``J`` is scanned up to the horizon before the
-    horizon grows, so a time limit always leaves the largest bounded claim the time allowed."""
-    lam_values = segs.all_weights()
-    obs_set = set(observations)
-    searches: dict[int, _LevelSearch] = {}
-    while run.incumbent is not None:
-        lam = lam_values.min_geq(j_star)
-        open_below = open_infinite = False
-        while lam is not None and run.incumbent is not None and lam <= run.incumbent.J_rho:
-            if run.out_of_time():
-                return
-            ls = searches.get(lam)
-            if ls is None:
-                rl = RhoLoops(segs, prefixes, lam)
-                sets = {e: rl.periods(e) & run.oracle.upper_set(e) for e in rl.observations() & obs_set}
-                sets = {e: st for e, st in sets.items() if st}
-                level = _Level(lam, sets={str(sorted(run.oracle.names_of(e))): str(st) for e, st in sets.items()})
-                run.levels.append(level)
-                ls = searches[lam] = _LevelSearch(level, rl, sets)
-            if not ls.done:
-                progress.report("stations", best=run.incumbent.J_rho, bound=lam, level=run.horizon, J=lam)
-                _search_level(run, ls)
-                if run.stopped is not None:
-                    return
-                open_below = open_below or not ls.done
-                open_infinite = open_infinite or (not ls.done and lam < run.incumbent.J_rho
-                                                  and any(not st.is_finite() for st in ls.sets.values()))
-            if ls.level.plan_period is not None:
-                break  # a plan at this λ: larger λ cannot do better
-            lam = lam_values.min_geq(lam + 1)
-        inc = run.incumbent
-        if inc is not None and inc.J_rho in searches:
-            run.incumbent_level_exact = searches[inc.J_rho].level.upto >= inc.period - 1
-        if not open_below or (run.global_only and open_infinite) or not run.widen():
-            return  # (global_only: such a level is never done, so no answer here can be global)
-
-
-def _search_level(run: _Run, ls: _LevelSearch) -> None:
-    """Scan one level's candidates from where it stopped up to the horizon (and below the incumbent's period
-    at the incumbent's own λ); the first period with a plan ends the level.  ``upto`` is kept as the largest
-    period up to which every candidate was decided without a plan."""
-    inst, level = run.instance, ls.level
-    inc = run.incumbent
-    cap = (inc.period - 1) if inc is not None and level.lam == inc.J_rho else math.inf
-    hi = min(cap, run.horizon)
-    for p, es in _scan(ls.sets, ls.next_p, hi):
-        plans: list[Plan] = []
-        for e in es:
-            if run.out_of_time():
-                level.upto = max(level.upto, p - 1) if ls.first_open is None else ls.first_open - 1
-                return
-            level.checked += 1
-            rho = _build_rho(run, ls.loops, e, p)  # ρ first: cheap, and a refuted ρ needs no decoy question
-            if rho == "undecided" or rho is None:
-                if rho == "undecided" and ls.first_open is None:
-                    ls.first_open = p
-                continue
-            ans: Answer = run.oracle.ask(e, p, run.horizon)
-            if ans.outcome == "undecided":
-                run.undecided.append(f"decoy E={sorted(run.oracle.names_of(e))} P={p}: {ans.how}")
-                ls.first_open = p if ls.first_open is None else ls.first_open
-            elif ans.outcome == "found":
-                assert ans.decoy is not None and ans.gamma is not None and isinstance(rho, Lasso)
-                plans.append(build_plan(inst, rho, ans.decoy, ans.gamma))
-                run.offer(plans[-1], f"λ = {level.lam}, P = {p} (decoded loop)")  # kept whatever the MILP does
-                best_loop = cheapest_by_milp(run, ls.loops, e, p) if run.prefix_milp else None
-                if best_loop is not None:
-                    plans.append(build_plan(inst, best_loop, ans.decoy, ans.gamma))
-        if plans:
-            run.offer(min(plans, key=lambda pl: plan_key(inst, pl)), f"λ = {level.lam}, P = {p}")
-            level.plan_period = p
-            level.upto = p - 1 if ls.first_open is None else ls.first_open - 1
-            ls.done = True
-            return
-    finished = math.isinf(hi) or hi == cap or not _more_beyond(ls.sets, hi)
-    reached = math.inf if finished else hi
-    level.upto = reached if ls.first_open is None else ls.first_open - 1
-    ls.next_p = int(hi) + 1 if not math.isinf(hi) else ls.next_p
-    ls.done = finished
-
-
-def _build_rho(run: _Run, rl: RhoLoops, e: int, p: int) -> Lasso | str | None:
-    """A primitive loop of weight ``p`` with every segment ≤ λ showing ``e``, with its cheapest fitting prefix
-    (None: there is none; "undecided").  The cheapest loops decoded first; if none of them is primitive,
-    the exact count (:meth:`RhoLoops.build_exact`) decides whether any loop of that weight is."""
-    for _, end, row in rl.candidates(e, p):
-        rho = rl.build(end, row, p)
-        if rho is not None:
-            return rho
-    outcome, rho = rl.build_exact(e, p)
-    if outcome == "undecided":
-        run.undecided.append(f"rho E={sorted(run.oracle.names_of(e))} P={p}: primitive loops exist but none was drawn")
-        return "undecided"
-    return rho
 
 
 def _report(result: Result, run: _Run, j_star: float) -> None:
