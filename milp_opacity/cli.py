@@ -259,111 +259,17 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK if cert.ok else EXIT_FAIL
 
 
-def _listing(items: Any) -> str:
-    items = sorted(items)
-    return "{" + ", ".join(items) + "}"
-
-
-def _synthesizer_sizes(instance: Any, gamma: str) -> dict[str, Any] | str:
-    """Sizes of the bipartite synthesizer, or why they are not available (the module may not exist yet)."""
-    try:
-        from milp_opacity.synthesizer.bipartite import build_synthesizer
-    except ImportError as exc:
-        if isinstance(exc, ModuleNotFoundError) and exc.name not in ("milp_opacity.synthesizer.bipartite", None):
-            raise
-        return "not available (milp_opacity.synthesizer.bipartite.build_synthesizer is not in this build)"
-    try:
-        return dict(build_synthesizer(instance, gamma).sizes())
-    except OpacityError as exc:
-        return f"not available: {exc}"
-
-
 def cmd_info(args: argparse.Namespace) -> int:
-    from milp_opacity.buchi.translate import buchi
     from milp_opacity.commands import load_from_args
-    from milp_opacity.product.product import build_product
+    from milp_opacity.info import format_info, instance_info
 
     instance = load_from_args(args)
     _progress(args, f"building automata and products for {instance.name}…")
-    missions = [("phi & GF pi", None, instance.mission)] + [
-        (f"phi & GF pi & GF {g}", g, instance.decoy_mission(g)) for g in instance.decoys
-    ]
-    automata = []
-    for label, gamma, formula in missions:
-        aut = buchi(formula)
-        prod = build_product(instance, formula)
-        entry: dict[str, Any] = {
-            "mission": label, "gamma": gamma, "formula": formula,
-            "buchi": {"states": aut.num_states, "edges": aut.num_edges, "accepting": len(aut.accepting)},
-            "product": prod.sizes(),
-        }
-        if gamma is not None and not args.no_synthesizer:
-            entry["synthesizer"] = _synthesizer_sizes(instance, gamma)
-        automata.append(entry)
-    info = {
-        "name": instance.name,
-        "file": args.file,
-        "states": instance.num_states,
-        "edges": instance.num_edges,
-        "initial": instance.initial,
-        "propositions": sorted(instance.propositions),
-        "observable": sorted(instance.observable),
-        "unobservable": sorted(instance.unobservable),
-        "optimize": instance.optimize,
-        "decoys": list(instance.decoys),
-        "observation": instance.observation,
-        "formula": instance.formula,
-        "mission_hoa": instance.mission_hoa is not None,
-        "automata": automata,
-    }
-    if instance.observation == "sequence" and not args.no_synthesizer:
-        from milp_opacity.synthesizer.word import coupling_sizes
-
-        info["sequence_coupling"] = coupling_sizes(instance)
-        from milp_opacity.reduce.letter_history import lift_history
-        from milp_opacity.solvers.sequence_floor import LIFT_MAX_STATES
-
-        lift = lift_history(instance, 2, max_states=LIFT_MAX_STATES)
-        info["bigram_lift"] = None if lift is None else {
-            "states": lift.instance.num_states, "edges": lift.instance.num_edges, "bigrams": len(lift.grams)}
+    info = instance_info(instance, file=args.file, synthesizer=not args.no_synthesizer)
     if args.json:
         sys.stdout.write(_dumps(info))
-        return EXIT_OK
-    print(f"instance: {instance.name} ({args.file})")
-    print(f"transition system: {instance.num_states} states, {instance.num_edges} edges, initial {instance.initial}")
-    print(f"propositions: {_listing(instance.propositions)}")
-    print(f"  observable:   {_listing(instance.observable)}")
-    print(f"  unobservable: {_listing(instance.unobservable)}")
-    print(f"  optimize pi:  {instance.optimize}")
-    print(f"  decoys Gamma: {_listing(instance.decoys)}")
-    print(f"observation model: {instance.observation}")
-    print(f"formula phi: {instance.formula}" + ("  (and the HOA mission automaton)" if instance.mission_hoa else ""))
-    width = max(len(e["mission"]) for e in automata)
-    print("Büchi automata (Spot, state-based) and products T x B (reachable part):")
-    for e in automata:
-        b, p = e["buchi"], e["product"]
-        print(f"  {e['mission']:<{width}}  Büchi {b['states']} states / {b['edges']} edges / {b['accepting']} accepting;"
-              f"  product {p['states']} states / {p['edges']} edges / {p['accepting']} accepting")
-    if not args.no_synthesizer and instance.decoys:
-        print("bipartite synthesizers:")
-        for e in automata[1:]:
-            s = e["synthesizer"]
-            shown = s if isinstance(s, str) else ", ".join(f"{k} {v}" for k, v in s.items())
-            print(f"  gamma = {e['gamma']}: {shown}")
-    if "sequence_coupling" in info:
-        c = info["sequence_coupling"]
-        d, o, pp = c["decoy_product"], c["observer"], c["prefix_pairs"]
-        print("sequence coupling (method milp: the decoy's word products):")
-        print(f"  decoy product T x B(phi & GF pi & GF observable): {d['states']} states / {d['edges']} edges")
-        print(f"  observer of rho from q0: {o['Y']} Y-states, {o['Z']} Z-states, {o['edges']} letter edges"
-              + ("" if c["complete"] else " (exploration stopped at its limit)"))
-        if pp is not None:
-            print(f"  prefix pairs (decoy state, observer state) with equal words: {pp['states']} states / "
-                  f"{pp['edges']} edges (each loop word adds its positions)")
-        lift = info["bigram_lift"]
-        print("  bigram lift (the set model that also sees recurring letter pairs, docs/formulation.md step 0 (e)): "
-              + (f"{lift['states']} states / {lift['edges']} edges, {lift['bigrams']} gram propositions" if lift
-                 else "above its size cap, not built"))
+    else:
+        print("\n".join(format_info(info)))
     return EXIT_OK
 
 
