@@ -64,86 +64,108 @@ def find_circuit(
     to its weight; ``accept`` (optional) is a further test on the TS-state loop of
     one period (e.g. the decoy's ratio).
     """
-    out: dict[int, list[int]] = {}
-    remaining = dict(counts)
-    for e in counts:
-        out.setdefault(edges[e][0], []).append(e)
-    total = sum(counts.values())
-    path = [start]
-    ts_path = [ts_of(start)]
-    times = [0]
-    choice_stack: list[list[int]] = []
-    used_stack: list[int] = []
-    steps = 0
-    z_len: int | None = None  # steps in one period, once known
+    return _CircuitDFS(edges, counts, start, ts_of, weight_of, period, multiplicity, accept).run(budget)
 
-    def candidates(v: int) -> list[int]:
-        return [e for e in out.get(v, []) if remaining[e] > 0]
 
-    def reachable_ok(v: int) -> bool:
-        # every edge still to use must be reachable from v over remaining edges
+class _CircuitDFS:
+    """The depth-first search of :func:`find_circuit`: one edge per step, undone on backtracking.
+
+    The walk so far is ``path`` (graph nodes), ``ts_path`` (their TS states) and ``times`` (weights from the start);
+    ``choices[i]`` holds the edges not yet tried after ``path[i]``; ``z_len`` is the number of steps of one period
+    once the walk has reached weight ``period`` (with ``multiplicity > 1`` every later step must repeat it)."""
+
+    def __init__(self, edges: Sequence[tuple[int, int]], counts: dict[int, int], start: int,
+                 ts_of: Callable[[int], Hashable], weight_of: Callable[[int], int], period: int, multiplicity: int,
+                 accept: Callable[[list[int]], bool] | None) -> None:
+        self.edges, self.start, self.ts_of, self.weight_of = edges, start, ts_of, weight_of
+        self.period, self.multiplicity, self.accept = period, multiplicity, accept
+        self.out: dict[int, list[int]] = {}
+        self.remaining = dict(counts)
+        for e in counts:
+            self.out.setdefault(edges[e][0], []).append(e)
+        self.total = sum(counts.values())
+        self.path, self.ts_path, self.times = [start], [ts_of(start)], [0]
+        self.choices: list[list[int]] = [self.candidates(start)]
+        self.used: list[int] = []
+        self.z_len: int | None = None
+
+    def candidates(self, v: int) -> list[int]:
+        return [e for e in self.out.get(v, []) if self.remaining[e] > 0]
+
+    def reachable_ok(self, v: int) -> bool:
+        """Is every edge still to use reachable from ``v`` over the remaining edges?"""
         seen, todo = {v}, [v]
         while todo:
             x = todo.pop()
-            for e in out.get(x, []):
-                if remaining[e] > 0:
-                    y = edges[e][1]
+            for e in self.out.get(x, []):
+                if self.remaining[e] > 0:
+                    y = self.edges[e][1]
                     if y not in seen:
                         seen.add(y)
                         todo.append(y)
-        return all(edges[e][0] in seen for e, r in remaining.items() if r > 0)
+        return all(self.edges[e][0] in seen for e, r in self.remaining.items() if r > 0)
 
-    choice_stack.append(candidates(start))
-    deadline = limits.current()  # a large decode_budget must not outlive the time limit
-    while choice_stack:
-        steps += 1
-        if steps > budget:
-            return CircuitSearch(None, True, steps)
-        if steps % 4096 == 0:
-            deadline.check("circuit search")
-        opts = choice_stack[-1]
-        if len(used_stack) == total:
-            # complete circuit: back at the start?
-            if path[-1] == start:
-                loop_states = ts_path[:-1]
-                n_steps = len(loop_states)
-                d = primitive_root_length(loop_states)
-                if times[-1] == multiplicity * period and n_steps % multiplicity == 0 and \
-                        d == n_steps // multiplicity and (accept is None or accept(path[:-1])):
-                    return CircuitSearch(path[:-1], False, steps)
-            opts.clear()
-        if not opts:
-            choice_stack.pop()
-            if used_stack:
-                e = used_stack.pop()
-                remaining[e] += 1
-                path.pop()
-                ts_path.pop()
-                times.pop()
-                if z_len is not None and len(path) <= z_len:
-                    z_len = None
-            continue
-        e = opts.pop()
-        v2 = edges[e][1]
-        t2 = times[-1] + weight_of(e)
-        pos = len(path)  # index of the new node in path
-        new_z = z_len
-        if multiplicity > 1:
-            if z_len is None:
-                if t2 > period:
-                    continue
-                if t2 == period:
+    def closes(self) -> bool:
+        """Every edge used: is the walk a circuit projecting onto ``z^multiplicity``, ``z`` primitive of ``period``?"""
+        if self.path[-1] != self.start:
+            return False
+        loop_states = self.ts_path[:-1]
+        n_steps = len(loop_states)
+        return (self.times[-1] == self.multiplicity * self.period and n_steps % self.multiplicity == 0
+                and primitive_root_length(loop_states) == n_steps // self.multiplicity
+                and (self.accept is None or self.accept(self.path[:-1])))
+
+    def backtrack(self) -> None:
+        self.choices.pop()
+        if self.used:
+            self.remaining[self.used.pop()] += 1
+            self.path.pop()
+            self.ts_path.pop()
+            self.times.pop()
+            if self.z_len is not None and len(self.path) <= self.z_len:
+                self.z_len = None
+
+    def advance(self, e: int) -> None:
+        """Take edge ``e`` if the period claim and the reachability of the unused edges allow it."""
+        v2 = self.edges[e][1]
+        t2 = self.times[-1] + self.weight_of(e)
+        pos = len(self.path)  # index of the new node in path
+        new_z = self.z_len
+        if self.multiplicity > 1:
+            if self.z_len is None:
+                if t2 > self.period:
+                    return
+                if t2 == self.period:
                     new_z = pos
-            elif ts_of(v2) != ts_path[pos - z_len]:
+            elif self.ts_of(v2) != self.ts_path[pos - self.z_len]:
+                return
+        self.remaining[e] -= 1
+        if len(self.used) + 1 < self.total and not self.reachable_ok(v2):
+            self.remaining[e] += 1
+            return
+        self.used.append(e)
+        self.path.append(v2)
+        self.ts_path.append(self.ts_of(v2))
+        self.times.append(t2)
+        self.z_len = new_z
+        self.choices.append(self.candidates(v2))
+
+    def run(self, budget: int) -> CircuitSearch:
+        steps = 0
+        deadline = limits.current()  # a large decode_budget must not outlive the time limit
+        while self.choices:
+            steps += 1
+            if steps > budget:
+                return CircuitSearch(None, True, steps)
+            if steps % 4096 == 0:
+                deadline.check("circuit search")
+            opts = self.choices[-1]
+            if len(self.used) == self.total:
+                if self.closes():
+                    return CircuitSearch(self.path[:-1], False, steps)
+                opts.clear()
+            if not opts:
+                self.backtrack()
                 continue
-        remaining[e] -= 1
-        if len(used_stack) + 1 < total and not reachable_ok(v2):
-            remaining[e] += 1
-            continue
-        used_stack.append(e)
-        path.append(v2)
-        ts_path.append(ts_of(v2))
-        times.append(t2)
-        z_len = new_z
-        choice_stack.append(candidates(v2))
-    return CircuitSearch(None, False, steps)
+            self.advance(opts.pop())
+        return CircuitSearch(None, False, steps)
