@@ -177,21 +177,7 @@ def _match_rho(inst: Instance, index: dict[tuple[int, Target], list[_Decoy]], bu
     by_period: dict[int, list[Target]] = {}
     for per, target in index:
         by_period.setdefault(per, []).append(target)
-    trackers: dict[Target, tuple[Any, dict[int, list[tuple[int, Any]]], dict[tuple[int, Any], Any]]] = {}
-
-    def tracker_for(target: Target) -> tuple[Any, dict[int, list[tuple[int, Any]]], dict[tuple[int, Any], Any]]:
-        """The target's tracker, and per product state the (cost, tracker state) a cheapest prefix reaches."""
-        if target not in trackers:
-            tr = _SetTracker(target) if inst.observation == "set" else _WordTracker(target)  # type: ignore[arg-type]
-            dist, parent = _prefix_search(inst, prod, tr)
-            at: dict[int, list[tuple[int, Any]]] = {}
-            for (v, t), d in dist.items():
-                at.setdefault(v, []).append((d, t))
-            for lst in at.values():
-                lst.sort(key=lambda dt: (dt[0], repr(dt[1])))
-            trackers[target] = (tr, at, parent)
-        return trackers[target]
-
+    trackers = _Trackers(inst, prod)
     j_floor = _min_pi_gap(inst)
     current = {"per": 0}
 
@@ -229,22 +215,12 @@ def _match_rho(inst: Instance, index: dict[tuple[int, Target], list[_Decoy]], bu
             if not any(entries):
                 continue
             search.bump("rho_walks_accepted")
-            n = len(walk)
             for target in sorted(targets, key=repr):
-                tr, at, parent = tracker_for(target)
+                tr, at, parent = trackers.get(target)
                 loop_obs_all = [obs_of[q] for q in walk]
                 if inst.observation == "set" and not frozenset().union(*loop_obs_all) <= target:  # type: ignore[operator]
                     continue
-                best_entry: tuple[int, int, tuple[int, Any]] | None = None
-                for j in range(n):
-                    rot_obs = loop_obs_all[j + 1:] + loop_obs_all[:j + 1]
-                    for u in entries[j]:
-                        for d, t in at.get(u, []):
-                            if best_entry is not None and d >= best_entry[0]:
-                                break
-                            if tr.closes(t, rot_obs):
-                                best_entry = (d, j, (u, t))
-                                break
+                best_entry = _cheapest_entry(tr, at, entries, loop_obs_all)
                 if best_entry is None:
                     continue
                 search.bump("candidates")
@@ -252,6 +228,44 @@ def _match_rho(inst: Instance, index: dict[tuple[int, Target], list[_Decoy]], bu
                 path = _path_to(parent, key)
                 rho = Lasso([prod.ts_state(u) for u in path[:-1]], walk[j:] + walk[:j])
                 _offer(inst, search, rho, index[(per, target)])
+
+
+class _Trackers:
+    """Per target (a set or a word the intruder must see): its tracker, and per product state the (cost, tracker
+    state) pairs a cheapest prefix reaches, sorted by cost; built on first use."""
+
+    def __init__(self, inst: Instance, prod: Any) -> None:
+        self.inst, self.prod = inst, prod
+        self.cache: dict[Target, tuple[Any, dict[int, list[tuple[int, Any]]], dict[tuple[int, Any], Any]]] = {}
+
+    def get(self, target: Target) -> tuple[Any, dict[int, list[tuple[int, Any]]], dict[tuple[int, Any], Any]]:
+        if target not in self.cache:
+            tr = _SetTracker(target) if self.inst.observation == "set" else _WordTracker(target)  # type: ignore[arg-type]
+            dist, parent = _prefix_search(self.inst, self.prod, tr)
+            at: dict[int, list[tuple[int, Any]]] = {}
+            for (v, t), d in dist.items():
+                at.setdefault(v, []).append((d, t))
+            for lst in at.values():
+                lst.sort(key=lambda dt: (dt[0], repr(dt[1])))
+            self.cache[target] = (tr, at, parent)
+        return self.cache[target]
+
+
+def _cheapest_entry(tr: Any, at: dict[int, list[tuple[int, Any]]], entries: list[Any],
+                    loop_obs: list[Any]) -> tuple[int, int, tuple[int, Any]] | None:
+    """The cheapest prefix ending at an accepting entry ``u`` of rotation ``j`` of the loop whose tracker state the
+    rotated loop closes: ``(cost, j, (u, tracker state))``, or None."""
+    best: tuple[int, int, tuple[int, Any]] | None = None
+    for j in range(len(loop_obs)):
+        rot_obs = loop_obs[j + 1:] + loop_obs[:j + 1]
+        for u in entries[j]:
+            for d, t in at.get(u, []):
+                if best is not None and d >= best[0]:
+                    break
+                if tr.closes(t, rot_obs):
+                    best = (d, j, (u, t))
+                    break
+    return best
 
 
 def _is_min_rotation(walk: tuple[str, ...], rank: dict[str, int]) -> bool:
