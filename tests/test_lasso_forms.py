@@ -6,7 +6,7 @@ import random
 
 import pytest
 
-from milp_opacity.runs.lasso import Lasso, canonical, primitive_root_length, rotations_equal
+from milp_opacity.runs.lasso import Lasso, canonical, least_rotation, primitive_root_length, rotations_equal
 
 
 def _root_by_definition(seq: list[str]) -> int:
@@ -51,3 +51,12 @@ def test_long_loops() -> None:
     assert primitive_root_length(lasso.loop) == 10_000
     assert canonical(lasso) == Lasso([], root[-2:] + root[:-2])
     assert rotations_equal(root, root[1234:] + root[:1234]) and not rotations_equal(root, root[::-1])
+
+
+@pytest.mark.parametrize("seed", range(300))
+def test_least_rotation_matches_the_definition(seed: int) -> None:
+    rng = random.Random(10_000 + seed)
+    seq = _word(rng) if rng.random() < 0.7 else [rng.randint(0, 3) for _ in range(rng.randint(1, 12))]
+    k = least_rotation(seq)
+    assert 0 <= k < len(seq)
+    assert seq[k:] + seq[:k] == min(seq[i:] + seq[:i] for i in range(len(seq)))

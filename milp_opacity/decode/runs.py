@@ -16,7 +16,7 @@ import pyomo.environ as pyo
 from milp_opacity.decode.euler import find_circuit
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.product.product import Product
-from milp_opacity.runs.lasso import Lasso
+from milp_opacity.runs.lasso import Lasso, least_rotation
 from milp_opacity.runs.semantics import surveillance_cost
 from milp_opacity.ts.instance import Instance
 
@@ -81,7 +81,8 @@ def _every_circuit(edges: list[tuple[int, int]], counts: dict[int, int], start: 
     seen: set[tuple[int, ...]] = set()
 
     def collect(nodes: list[int]) -> bool:
-        key = min(tuple(nodes[i:] + nodes[:i]) for i in range(len(nodes)))
+        k = least_rotation(nodes)
+        key = tuple(nodes[k:] + nodes[:k])
         if key not in seen:
             seen.add(key)
             found.append(list(key))

@@ -74,6 +74,28 @@ def primitive_root_length(seq: Sequence[Any]) -> int:
     return d if n % d == 0 else n
 
 
+def least_rotation(seq: Sequence[Any]) -> int:
+    """An index ``k`` with ``seq[k:] + seq[:k]`` the least rotation (Booth's algorithm, linear time; the elements
+    need ``<``): one representative per rotation class without building every rotation."""
+    n = len(seq)
+    fail = [-1] * (2 * n)
+    k = 0
+    for j in range(1, 2 * n):
+        x = seq[j % n]
+        i = fail[j - k - 1]
+        while i != -1 and x != seq[(k + i + 1) % n]:
+            if x < seq[(k + i + 1) % n]:
+                k = j - i - 1
+            i = fail[i]
+        if x != seq[(k + i + 1) % n]:  # here i == -1
+            if x < seq[k % n]:
+                k = j
+            fail[j - k] = -1
+        else:
+            fail[j - k] = i + 1
+    return k % n if n else 0
+
+
 def canonical(lasso: Lasso) -> Lasso:
     """The same infinite run with a primitive loop and the shortest prefix.
 

@@ -106,6 +106,14 @@ def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, ti
         stop = s.termination
     except KeyboardInterrupt:  # SIGINT: keep the best certified plan so far
         stop = Termination.INTERRUPTED
+    return _result(search, index, xi_budget, rho_budget, stop, stop_side, t0, build_time, max_cycles, time_limit,
+                   max_cycle_length, synthesizer_laps)
+
+
+def _result(search: _Search, index: dict[tuple[int, Target], list[_Decoy]], xi_budget: _Budget, rho_budget: _Budget,
+            stop: Termination | None, stop_side: str, t0: float, build_time: float, max_cycles: int | None,
+            time_limit: float | None, max_cycle_length: int | None, synthesizer_laps: int) -> Result:
+    """The enumeration's Result: its statistics, what it explored (the scope of any claim) and why it stopped."""
     total = xi_budget.used + rho_budget.used
     stats = search.stats
     stats.update(cycles_enumerated=total, decoy_side_cycles=xi_budget.used, rho_side_cycles=rho_budget.used,

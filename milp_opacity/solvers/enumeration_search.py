@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from milp_opacity.product.product import Product
-from milp_opacity.runs.lasso import Lasso
+from milp_opacity.runs.lasso import Lasso, least_rotation
 from milp_opacity.runs.semantics import ObsWord
 from milp_opacity.solvers.result import Plan, Termination
 from milp_opacity.ts.instance import Instance
@@ -189,4 +189,5 @@ def _path_to(parent: dict[tuple[int, Any], tuple[int, Any] | None], key: tuple[i
 
 
 def _min_rotation(seq: tuple[int, ...]) -> tuple[int, ...]:
-    return min(seq[i:] + seq[:i] for i in range(len(seq)))
+    k = least_rotation(seq)
+    return seq[k:] + seq[:k]

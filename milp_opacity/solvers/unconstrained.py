@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import networkx as nx
 
 from milp_opacity.product.product import Product, build_product
-from milp_opacity.runs.lasso import Lasso, canonical, primitive_root_length
+from milp_opacity.runs.lasso import Lasso, canonical, least_rotation, primitive_root_length
 from milp_opacity.runs.semantics import period
 from milp_opacity.solvers.options import VERBOSE, declare_options
 from milp_opacity.solvers.plan_builder import build_plan
@@ -217,6 +217,19 @@ def solve_unconstrained(instance: Instance, *, verbose: bool = False) -> Result:
             lo = mid + 1
     lam = candidates[lo]
 
+    w_min, rho = _lightest_accepting_cycle_run(instance, prod, segs, pi_nodes, lam)
+    plan = build_plan(instance, rho)
+    if plan.J_rho != lam:  # pragma: no cover - would be a bug in the construction above
+        raise AssertionError(f"unconstrained: built run has J = {plan.J_rho}, expected {lam}")
+    stats["product_cycle_weight"] = w_min
+    _log.log(logging.INFO if verbose else logging.DEBUG, "J* = %s; rho = %s; product %s", lam, plan.rho, prod.sizes())
+    return done(Status.OPTIMAL, plan, j=lam)
+
+
+def _lightest_accepting_cycle_run(instance: Instance, prod: Product, segs: dict[int, _Segments], pi_nodes: list[int],
+                                  lam: int) -> tuple[int, Lasso]:
+    """Among the lightest closed walks of ``H_λ`` through an accepting arc, the run with the smallest TS period,
+    then the smallest prefix cost: ``(walk weight, run)``."""
     # The lightest closed walks of H_λ through an accepting arc (u, v): a(u, v) + dist_H(v, u), one Dijkstra
     # per arc head v.  For each of them (weight ties only): its TS loop z (primitive) and the cheapest run with
     # loop z; among those the smallest TS period, then the smallest run prefix cost wins.
@@ -248,7 +261,8 @@ def solve_unconstrained(instance: Instance, *, verbose: bool = False) -> Result:
         # cycle = n1 … v … u, closed by the edge u → n1; its TS projection is z^m
         ts = [prod.ts_state(x) for x in cycle]
         z = ts[: primitive_root_length(ts)]
-        z = min(z[i:] + z[:i] for i in range(len(z)))  # one representative per rotation class
+        k = least_rotation(z)
+        z = z[k:] + z[:k]  # one representative per rotation class
         if tuple(z) in seen_loops:
             continue
         seen_loops.add(tuple(z))
@@ -259,10 +273,4 @@ def solve_unconstrained(instance: Instance, *, verbose: bool = False) -> Result:
         if best is None or key < best[0]:
             best = (key, lasso)
     assert best is not None
-    rho = best[1]
-    plan = build_plan(instance, rho)
-    if plan.J_rho != lam:  # pragma: no cover - would be a bug in the construction above
-        raise AssertionError(f"unconstrained: built run has J = {plan.J_rho}, expected {lam}")
-    stats["product_cycle_weight"] = w_min
-    _log.log(logging.INFO if verbose else logging.DEBUG, "J* = %s; rho = %s; product %s", lam, plan.rho, prod.sizes())
-    return done(Status.OPTIMAL, plan, j=lam)
+    return w_min, best[1]
