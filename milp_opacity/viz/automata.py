@@ -90,6 +90,21 @@ def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapp
         fig, ax = plt.subplots(figsize=((x1 - x0) * k, (y1 - y0) * k + 0.4))
     else:
         fig = ax.figure  # type: ignore[assignment]
+    patches = _draw_nodes(ax, g, pos, size, texts, shape, fill, double)
+    _draw_roots(ax, g, pos, size, patches, roots, centre)
+    _draw_edges(ax, g, pos, size, patches, shape, edge_text, edge_style, centre)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def _draw_nodes(ax: Axes, g: nx.DiGraph, pos: dict[Any, Any], size: dict[Any, Any], texts: dict[Any, str],
+                shape: Mapping[Any, str], fill: Mapping[Any, str], double: set[Any]) -> dict[Any, Any]:
+    """Each node's outline (a second one for ``double`` nodes) and text; the patches, for arrows to end at."""
     patches: dict[Any, Any] = {}
     for v in g.nodes:
         (x, y), (w, h) = pos[v], size[v]
@@ -109,6 +124,12 @@ def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapp
                      else Ellipse((x, y), w - 0.1, h - 0.1, fill=False, ec="#424242", lw=1.0, zorder=4))
             ax.add_patch(inner)
         ax.text(x, y, texts[v], ha="center", va="center", fontsize=8, zorder=5, linespacing=1.1)
+    return patches
+
+
+def _draw_roots(ax: Axes, g: nx.DiGraph, pos: dict[Any, Any], size: dict[Any, Any], patches: dict[Any, Any],
+                roots: Sequence[Any], centre: tuple[float, float]) -> None:
+    """An entry arrow into each root, from outside the drawing (from the side if it has a self-loop)."""
     for r in roots:
         if r in pos:
             (x, y), (w, h) = pos[r], size[r]
@@ -118,6 +139,12 @@ def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapp
             reach = max(w, h) / 2 + 0.45
             _arrow(ax, (x + d[0] * reach, y + d[1] * reach), (x, y), patch_b=patches[r], color="#212121", lw=1.3,
                    zorder=2)
+
+
+def _draw_edges(ax: Axes, g: nx.DiGraph, pos: dict[Any, Any], size: dict[Any, Any], patches: dict[Any, Any],
+                shape: Mapping[Any, str], edge_text: Mapping[tuple[Any, Any], str],
+                edge_style: Mapping[tuple[Any, Any], str], centre: tuple[float, float]) -> None:
+    """Edges as arrows (curved where both directions exist, loops pointing outwards), with their texts."""
     for u, v in g.edges:
         style = edge_style.get((u, v), "-")
         text = edge_text.get((u, v), "")
@@ -136,13 +163,6 @@ def draw_digraph(g: nx.DiGraph, *, node_text: Mapping[Any, str], edge_text: Mapp
         if text:
             ax.text(at[0], at[1], text, ha="center", va="center", fontsize=7, zorder=6, color="#212121",
                     bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.9})
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.axis("off")
-    if title:
-        ax.set_title(title, fontsize=10)
-    return fig
 
 
 def draw_buchi(aut: Any, *, title: str | None = None, ax: Axes | None = None) -> Figure:
