@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -15,6 +16,7 @@ from milp_opacity.runs.lasso import Lasso, canonical, rotations_equal
 from milp_opacity.runs.semantics import ObsWord, observed_word, period, surveillance_cost
 from milp_opacity.solvers import milp_sequence
 from milp_opacity.solvers.decoy_search import single_visit_decoy
+from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.solvers.reference import enumerate_runs
 from milp_opacity.synthesizer.word import (
     FreeTracker,
@@ -294,3 +296,17 @@ def test_accepting_positions_agree_with_one_search_per_start(seed: int) -> None:
             rot = loop[i:] + loop[:i]
             want = [v for v in range(len(prod.nodes)) if prod.ts_state(v) == q and _accepting_from(prod, v, rot)]
             assert got[i] == want, (loop, i)
+
+
+
+def test_the_long_period_golden_plan_is_opaque_and_optimal_in_j() -> None:
+    """models/grid_seq_n3_s0.yaml: the plan the MILP proved optimal with max_period=16 (about 250 s, FAMILIES.md)
+    certifies, and its J_rho is the unconstrained optimum, so no run of any period has a smaller J_rho; its period
+    16 lies beyond what a 60-s default solve searches (P <= 8)."""
+    inst = mo.load_instance(Path(__file__).resolve().parent.parent / "models" / "grid_seq_n3_s0.yaml")
+    rho = Lasso(["r0c0", "r0c1"], "r1c1 r1c2 r1c1 r1c2 r1c1 r1c2 r0c2 r1c2 r2c2 r1c2 r1c1 r1c2 r1c1 r1c2 r0c2 r1c2".split())
+    xi = Lasso(["r0c0", "r0c1", "r1c1"], "r1c2 r1c1 r2c1 r1c1 r1c2 r2c2 r1c2 r0c2 r1c2 r1c1 r2c1 r2c2".split())
+    plan = build_plan(inst, rho, xi, "recharge")
+    assert mo.certify(inst, plan).ok
+    assert (plan.J_rho, plan.period) == (2, 16)
+    assert mo.solve(inst, method="unconstrained").objective == 2
