@@ -126,7 +126,7 @@ def test_seeded_lazy_search_keeps_its_claims(seed: int) -> None:
 def test_period_ladder_keeps_its_steps_above_a_raised_floor() -> None:
     """road_seq 8 (J* = 6): the bigram floor 20 and the seed's period 29 are rungs' business, not the ladder's
     start (starting at 2 × 20 = 40 made the first level too big to finish in 60 s)."""
-    from milp_opacity.solvers.milp import _period_ladder, _period_levels
+    from milp_opacity.solvers.milp_levels import _period_ladder, _period_levels
 
     assert _period_ladder(6, 6, 200) == _period_levels(6, 200) == [12, 24, 48, 96, 192, 200]
     assert _period_ladder(6, 20, 200) == [24, 48, 96, 192, 200]
