@@ -15,13 +15,9 @@ def _listing(items: Any) -> str:
 
 
 def _synthesizer_sizes(instance: Instance, gamma: str) -> dict[str, Any] | str:
-    """Sizes of the bipartite synthesizer, or why they are not available (the module may not exist yet)."""
-    try:
-        from milp_opacity.synthesizer.bipartite import build_synthesizer
-    except ImportError as exc:
-        if isinstance(exc, ModuleNotFoundError) and exc.name not in ("milp_opacity.synthesizer.bipartite", None):
-            raise
-        return "not available (milp_opacity.synthesizer.bipartite.build_synthesizer is not in this build)"
+    """Sizes of the bipartite synthesizer, or why it cannot be built for this instance."""
+    from milp_opacity.synthesizer.bipartite import build_synthesizer
+
     try:
         return dict(build_synthesizer(instance, gamma).sizes())
     except OpacityError as exc:
