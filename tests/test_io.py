@@ -147,3 +147,39 @@ def test_from_networkx_rejects_bad_graphs() -> None:
     g["a"]["b"]["weight"] = 0.5
     with pytest.raises(mo.InstanceError, match="not an integer"):
         mo.Instance.from_networkx(g, initial="a", formula="true", optimize="p", observable=[])
+
+
+def _full_path(inst: mo.Instance, changes: dict) -> mo.Instance:
+    d = inst.to_dict()
+    d.update(changes)
+    return mo.Instance(**d)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_with_options_keeps_the_states_and_checks_the_mission_like_a_new_instance(seed: int) -> None:
+    """``with_options`` on mission fields skips re-validating states and edges; what it returns (or the error it
+    raises) is what a new instance from ``to_dict()`` with the changes gives."""
+    import random
+
+    from milp_opacity.ts.generators import random_instance
+
+    rng = random.Random(seed)
+    inst = random_instance(seed, n_states=rng.randrange(3, 8), n_aps=rng.randrange(3, 5))
+    props = sorted(inst.propositions)
+    before = inst.to_dict()
+    options = [{"observation": "sequence"}, {"observation": "set"}, {"observation": "both"},
+               {"formula": "GF " + rng.choice(props)}, {"formula": "G F ("}, {"formula": "GF nosuch"},
+               {"optimize": rng.choice(props)}, {"decoys": [rng.choice(props)]}, {"decoys": []},
+               {"optimize": rng.choice(props), "decoys": [rng.choice(props)], "observation": "sequence"}]
+    for changes in options:
+        try:
+            want = _full_path(inst, changes)
+        except mo.OpacityError as exc:
+            with pytest.raises(type(exc)) as got:
+                inst.with_options(**changes)
+            assert str(got.value) == str(exc)
+            continue
+        got_inst = inst.with_options(**changes)
+        assert got_inst.to_dict() == want.to_dict() and got_inst.content_hash() == want.content_hash()
+        assert got_inst.unobservable == want.unobservable and got_inst.decoys == want.decoys
+    assert inst.to_dict() == before  # the original is untouched (the copies share its states and edges)

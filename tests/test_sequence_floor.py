@@ -225,16 +225,19 @@ def test_station_floor_cuts_are_counted_and_added_once_per_period_range() -> Non
 
 @pytest.mark.parametrize(("large", "time_limit", "plain", "lift"),
                          [(False, None, 3.0, 8.0), (False, 60.0, 3.0, 15.0), (False, 8.0, 2.0, 2.0),
-                          (True, None, 15.0, 8.0), (True, 60.0, 15.0, 15.0), (True, 20.0, 5.0, 5.0)])
+                          (True, None, 19.0, 8.0), (True, 60.0, 19.0, 15.0), (True, 20.0, 15.0, 5.0),
+                          (True, 24.0, 18.0, 6.0)])
 def test_relaxation_stage_budgets(monkeypatch: pytest.MonkeyPatch, large: bool, time_limit: float | None,
                                   plain: float, lift: float) -> None:
-    """The plain stage may use min(CAP, ¼ of a limit), or CAP_LARGE on maps of LARGE_STATES states or more (a map's
-    reduction alone takes seconds: 3 s left a road network of 2,945 junctions without any answer); the lift gets
-    what is left of min(15 s, ¼ of the limit) since step 0 began, or ``LIFT_CAP`` of its own without a limit."""
+    """The plain stage may use min(CAP, ¼ of a limit), or on maps of LARGE_STATES states or more CAP_LARGE plus
+    CAP_PER_STATE per state, and ¾ of a limit (a map's reduction alone takes seconds, growing with the map: 3 s left
+    a road network of 2,945 junctions without any answer, 15 s a chain of 98,308 states); the lift gets what is left
+    of min(15 s, ¼ of the limit) since step 0 began, or ``LIFT_CAP`` of its own without a limit."""
     from milp_opacity.solvers import sequence_floor
 
     if large:
         monkeypatch.setattr(sequence_floor, "LARGE_STATES", 4)  # the case study's 4 states
+        monkeypatch.setattr(sequence_floor, "CAP_PER_STATE", 1.0)  # 15 s + 4 s
 
     budgets: list[float] = []
 

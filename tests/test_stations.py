@@ -230,3 +230,29 @@ def test_oversized_decoy_monitors_give_way_to_the_lifted_formulation(monkeypatch
     assert small.status == full.status == mo.Status.OPTIMAL
     assert (small.objective, small.plan.period) == (full.objective, full.plan.period)
     assert small.certificate.ok
+
+
+@pytest.mark.parametrize("observation", ["set", "sequence"])
+def test_loops_heavier_than_the_first_horizon_are_not_lost(observation: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The monitor recurrences start with a weight horizon (200,000); a chain of 196,608 cells has decoy loops of
+    weight 262,152, and an uncertified answer was read as exact: no decoy loop, "infeasible for every period".
+    Shrunk: a horizon of 8 on ``case_chain_seq`` 16 (loops of weight 68 and more).  The horizon now grows until
+    the answer is certified (the same optimum), and where it may not grow enough the station engine gives way
+    (the lazy engine answers; never a false infeasibility)."""
+    from milp_opacity.reduce import monitor, stations
+    from milp_opacity.ts.families import family
+
+    inst = family("case_chain_seq", 16, 0).with_options(observation=observation)
+    want = mo.solve(inst, price_of_opacity=False, time_limit=60)
+    assert want.status == mo.Status.OPTIMAL and want.objective == (68 if observation == "set" else 136)
+    monkeypatch.setattr(monitor, "DEFAULT_LIMIT", 8)
+    monkeypatch.setattr(stations, "DEFAULT_LIMIT", 8)
+    grown = mo.solve(inst, price_of_opacity=False, time_limit=60)
+    assert (grown.status, grown.objective, grown.bound) == (want.status, want.objective, want.bound)
+    assert grown.proven_global
+    monkeypatch.setattr(monitor, "MAX_LIMIT", 8)
+    capped = mo.solve(inst, price_of_opacity=False, time_limit=60 if observation == "set" else 10)
+    assert not capped.status.is_infeasible
+    if observation == "set":  # the lazy set engine proves it; the lazy sequence engine runs to its limit
+        assert capped.objective == want.objective
+        assert "station engine not applicable" in capped.message and "did not become periodic" in capped.message

@@ -387,7 +387,7 @@ def test_bad_input_is_a_package_error() -> None:
 @pytest.mark.parametrize("seed", range(30))
 def test_hash_collisions_cost_time_not_correctness(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Every row hashes alike: each earlier window is a candidate, and only the byte-for-byte check decides."""
-    monkeypatch.setattr(recurrence, "_row_hash", lambda packed: 0)
+    monkeypatch.setattr(recurrence, "_row_hashes", lambda packed: np.zeros(packed.shape[0], dtype=np.uint64))
     test_weights_match_brute_force(seed)
 
 
@@ -440,3 +440,83 @@ def test_heavy_arcs_are_computed_in_batches_exactly(seed: int) -> None:
     tight = recurrence.run(system, cap, 50_000, (system.order + 3) * row_bytes)  # the memory cap inside a batch
     assert tight.certified or tight.stopped_by == "memory"
     assert all(tight.value(v, s) == ref[s][v] for s in range(min(tight.horizon, upto) + 1) for v in range(n))
+
+
+def subdivided_case(seed: int) -> Case:
+    """A random case whose plain arcs of weight ≥ 2 become corridors of unit arcs through new nodes (as a map's
+    unlabelled cells between two junctions), some of the new nodes also targets or filtered."""
+    case = random_case(20_000 + seed)
+    rng = random.Random(seed)
+    arcs: list[tuple[int, int, Weights]] = []
+    n = case.n
+    allowed = None if case.allowed is None else set(case.allowed)
+    extra_targets: list[int] = []
+    for u, v, w in case.arcs:
+        if w.step or len(w.finite) != 1 or w.finite[0] < 2 or rng.random() < 0.2:
+            arcs.append((u, v, w))
+            continue
+        parts = [1] * w.finite[0] if rng.random() < 0.7 else [1, w.finite[0] - 1]
+        chain = [u, *range(n, n + len(parts) - 1), v]
+        n += len(parts) - 1
+        for a, b, p in zip(chain, chain[1:], parts):
+            arcs.append((a, b, Weights((p,))))
+        for x in chain[1:-1]:
+            if allowed is not None and rng.random() < 0.9:
+                allowed.add(x)
+            if rng.random() < 0.05:
+                extra_targets.append(x)
+    targets = None if case.targets is None and not extra_targets else (
+        list(range(case.n)) if case.targets is None else case.targets) + extra_targets
+    return Case(n, arcs, case.sources, targets, allowed, case.min_arcs)
+
+
+@pytest.mark.parametrize("seed", range(150))
+def test_corridors_are_contracted_exactly(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chains of corridor nodes become single arcs inside the recurrence (reduce/corridors.py); the weight sets,
+    capped walk counts and concrete walks (expanded back through the corridors) are the brute force's, and the
+    same as with the contraction switched off."""
+    from milp_opacity.reduce import corridors, query
+
+    case = subdivided_case(seed)
+    ww = case.query()
+    assert ww.certified
+    bound = max(200, 3 * (ww.threshold + ww.period))
+    ref, counts = case.reference(bound)
+    monkeypatch.setattr(query, "contract", lambda n, src, dst, wt, fixed: corridors.identity(n, src, dst, wt))
+    plain = case.query()
+    rng = random.Random(seed)
+    for v in ww.targets:
+        assert ww.weights(v).elements(0, bound) == sorted(ref[v]) and ww.weights(v) == plain.weights(v)
+        for w in rng.sample(range(bound + 1), 5) + sorted(ref[v])[:3]:
+            walk = ww.walk(v, w)
+            assert (walk is None) == (w not in ref[v])
+            if walk is not None:
+                case.check_walk(walk, v, w)
+                three = ww.walks(v, w, k=3)  # up to 3 distinct walks (which ones depends on the arc order)
+                assert len(set(three)) == len(three) == len(plain.walks(v, w, k=3))
+                for other in three:
+                    case.check_walk(other, v, w)
+            assert ww.walk_count(v, w) == min(2, counts.get((v, w), 0))
+
+
+def test_corridors_contract_in_most_subdivided_cases() -> None:
+    """The test above exercises the contraction: most subdivided cases have a query that uses it."""
+
+    used = 0
+    for seed in range(150):
+        ww = subdivided_case(seed).query()
+        used += ww._query.corridors.n < ww._query.corridors.renumber.size
+    assert used >= 75, used
+
+
+def test_a_long_corridor_costs_few_rows() -> None:
+    """A cycle of 20,000 unit arcs: the contracted recurrence keeps the start, end and middle copies of 0 and 1."""
+    n = 20_000
+    g = WeightedDigraph(n)
+    for x in range(n):
+        g.add_arc(x, (x + 1) % n, 1)
+    ww = closed_walk_weights(g, 0, limit=100_000)
+    assert ww.certified and ww.weights(0) == UPSet.progression(n, n)
+    assert ww._query.system.n <= 4 and ww._query.corridors.renumber.size >= n  # the copies of 0, its successor
+    walk = ww.walk(0, 2 * n)
+    assert walk is not None and len(walk.nodes) == 2 * n + 1 and walk.nodes[n] == 0

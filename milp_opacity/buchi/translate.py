@@ -20,7 +20,7 @@ import hashlib
 import multiprocessing
 import re
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
@@ -136,6 +136,8 @@ class Buchi:
     num_states: int
     accepting: frozenset[int]
     edges: tuple[tuple[tuple[int, object], ...], ...]
+    _memo: dict[Any, Any] = field(default_factory=dict, compare=False, hash=False, repr=False)
+    """Letters and successor lists already computed: a map's labels repeat, so its 100,000 states need a few."""
 
     @property
     def num_edges(self) -> int:
@@ -143,12 +145,21 @@ class Buchi:
 
     def letter(self, aps_true: Iterable[str]) -> object:
         """The BDD of the full letter that sets exactly ``aps_true`` (restricted to ``aps``)."""
-        return letter_bdd(self.aut, self.aps, frozenset(aps_true))
+        key = aps_true if isinstance(aps_true, frozenset) else frozenset(aps_true)
+        got = self._memo.get(key)
+        if got is None:
+            got = self._memo[key] = letter_bdd(self.aut, self.aps, key)
+        return got
 
     def successors(self, b: int, aps_true: Iterable[str]) -> list[int]:
         """States reached from ``b`` reading the letter ``aps_true``."""
-        let = self.letter(aps_true)
-        return [d for d, cond in self.edges[b] if (cond & let) != buddy.bddfalse]  # type: ignore[operator]
+        key = (b, aps_true if isinstance(aps_true, frozenset) else frozenset(aps_true))
+        got = self._memo.get(key)
+        if got is None:
+            let = self.letter(key[1])
+            got = self._memo[key] = tuple(d for d, cond in self.edges[b]
+                                          if (cond & let) != buddy.bddfalse)  # type: ignore[operator]
+        return list(got)
 
     def to_dot(self) -> str:
         """Spot's own DOT rendering of the automaton."""
@@ -274,8 +285,11 @@ def accepts_lasso(formula_text: str, prefix: Sequence[frozenset[str]], loop: Seq
 def _accepts(formula_text: str, prefix: tuple[frozenset[str], ...], loop: tuple[frozenset[str], ...]) -> bool:
     b = buchi(formula_text)
     word = spot.twa_word(b.aut.get_dict())
-    for letter in prefix:
-        word.prefix.append(letter_bdd(b.aut, b.aps, letter))
-    for letter in loop:
-        word.cycle.append(letter_bdd(b.aut, b.aps, letter))
+    bdds: dict[frozenset[str], object] = {}  # a long loop repeats a few letters
+    for part, letters in ((word.prefix, prefix), (word.cycle, loop)):
+        for letter in letters:
+            bdd = bdds.get(letter)
+            if bdd is None:
+                bdd = bdds[letter] = letter_bdd(b.aut, b.aps, letter)
+            part.append(bdd)
     return bool(b.aut.intersects(word.as_automaton()))

@@ -15,12 +15,18 @@ from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
 
 from milp_opacity import limits
+from milp_opacity.errors import UnsupportedError
 from milp_opacity.reduce.digraph import WeightedDigraph
 from milp_opacity.reduce.periods import UPSet
-from milp_opacity.reduce.walks import WalkWeights, walk_weights
+from milp_opacity.reduce.walks import WalkWeights, walk_weights_until_certified
 
 State = tuple[int, Hashable]  # (base node, monitor)
 DEFAULT_LIMIT = 200_000
+"""The first weight horizon of a monitor query; a query not certified periodic below it is run again with a
+horizon four times larger, up to ``MAX_LIMIT`` (a chain of 196,608 cells has decoy loops of weight 262,152)."""
+MAX_LIMIT = 1 << 24
+"""Beyond this horizon an uncertified query is refused (:class:`~milp_opacity.errors.UnsupportedError`): its
+weights would be exact only below the horizon, and every caller reads them as exact for every weight."""
 MAX_STATES = 200_000
 """Monitor graphs larger than this are refused (the caller falls back to another formulation)."""
 
@@ -39,14 +45,20 @@ class MonitorGraph:
         """State indices whose base node is ``node``."""
         return [i for i, (v, _) in enumerate(self.states) if v == node]
 
-    def weights_from(self, start: int, targets: Iterable[int], *, limit: int = DEFAULT_LIMIT,
+    def weights_from(self, start: int, targets: Iterable[int], *, limit: int | None = None,
                      min_arcs: int = 0) -> WalkWeights:
         """Walk weights from state ``start`` to each of ``targets`` (cached per query)."""
         tgts = tuple(sorted(set(targets)))
         key = (start * 2 + min_arcs, tgts)
         if key not in self._answers:
-            self._answers[key] = walk_weights(self.digraph, {start: 0}, limit=limit, targets=list(tgts),
-                                              min_arcs=min_arcs)
+            ww = walk_weights_until_certified(self.digraph, {start: 0}, limit=DEFAULT_LIMIT if limit is None else limit,
+                                              max_limit=MAX_LIMIT, targets=list(tgts), min_arcs=min_arcs)
+            if not ww.certified:
+                raise UnsupportedError(
+                    f"the station engine's monitor walks did not become periodic below weight {ww.horizon} (stopped "
+                    f"by its {ww.stopped_by} cap), so their weights are not certified for every period "
+                    "(use formulation='lazy')")
+            self._answers[key] = ww
         return self._answers[key]
 
     def arcs_of(self, answer: WalkWeights, target: int, w: int) -> list[tuple[int, int]] | None:
@@ -62,8 +74,6 @@ def explore(starts: Iterable[State], out_arcs: Callable[[int], Iterable[int]], a
             expand: Callable[[State], bool] | None = None, max_states: int = MAX_STATES) -> MonitorGraph:
     """All states reachable from ``starts``; ``step(monitor, arc)`` is the monitor after ``arc`` (None:
     the arc is not allowed); a state is expanded if it is a start or ``expand(state)`` holds."""
-    from milp_opacity.errors import UnsupportedError
-
     states: list[State] = []
     index: dict[State, int] = {}
     arcs: list[tuple[int, int, int]] = []

@@ -10,6 +10,8 @@
   "≥ 1 arc", "filtered except at the ends" and walk counts are plain reachability and counting.
 * Nodes that no source reaches, or from which no read node is reachable, are pruned: no walk to a
   target visits them, so no answer changes, while the transient and the mat-vecs get shorter.
+* Corridor chains of what is left become single arcs (:mod:`milp_opacity.reduce.corridors`) where
+  that makes rows cheaper; walks are expanded back through it.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order
 
+from milp_opacity.reduce.corridors import Corridors, contract
 from milp_opacity.reduce.digraph import WeightedDigraph, realise
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.recurrence import System
@@ -32,13 +35,14 @@ Arcs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # src, dst, weight
 class Query:
     """A compiled query: the recurrence plus what is needed to read answers and map walks back."""
 
-    system: System
+    system: System                # on the contracted nodes and arcs (see ``corridors``)
     caller: np.ndarray            # internal node -> caller node (-1: gadget or super source)
     tag: np.ndarray               # internal arc -> caller arc index (-1: part of a source offset)
-    starts: dict[int, set[int]]   # internal node -> weights at which walks start there
-    read: dict[int, list[int]]    # caller target -> internal nodes whose rows it sums
-    in_ptr: np.ndarray            # the in-arcs of internal node v: in_arc[in_ptr[v]:in_ptr[v + 1]]
+    starts: dict[int, set[int]]   # system node -> weights at which walks start there
+    read: dict[int, list[int]]    # caller target -> system nodes whose rows it sums
+    in_ptr: np.ndarray            # the in-arcs of system node v: in_arc[in_ptr[v]:in_ptr[v + 1]]
     in_arc: np.ndarray
+    corridors: Corridors          # internal (pruned) nodes and arcs, and how system arcs expand into them
 
 
 @dataclass
@@ -146,15 +150,22 @@ def _prune(n: int, arcs: Arcs, starts: dict[int, list[int]], caller: np.ndarray,
     k = int(keep.sum())
     use = keep[src] & keep[dst]
     src, dst, wt, tag = new[src[use]], new[dst[use]], wt[use], tag[use]
+    fixed = np.zeros(k, dtype=bool)
+    for x in [x for xs in starts.values() for x in xs] + [x for xs in read.values() for x in xs]:
+        if keep[x]:
+            fixed[new[x]] = True
+    cor = contract(k, src, dst, wt, fixed)
+    to_sys = np.full(n, -1, dtype=np.int64)  # expanded node -> system node (-1: pruned or contracted)
+    to_sys[keep] = cor.renumber[new[keep]]
     injections: dict[int, list[int]] = {}
     where: dict[int, set[int]] = {}
     for s, xs in starts.items():
         for x in xs:
             if keep[x]:
-                injections.setdefault(s, []).append(int(new[x]))
-                where.setdefault(int(new[x]), set()).add(s)
-    system = System(k, src, dst, wt, {s: np.array(xs, dtype=np.int64) for s, xs in injections.items()})
-    order = np.argsort(dst, kind="stable")
-    in_ptr = np.searchsorted(dst[order], np.arange(k + 1))
-    return Query(system, caller[keep], tag, where, {v: [int(new[x]) for x in xs if keep[x]] for v, xs in read.items()},
-                 in_ptr, order)
+                injections.setdefault(s, []).append(int(to_sys[x]))
+                where.setdefault(int(to_sys[x]), set()).add(s)
+    system = System(cor.n, cor.src, cor.dst, cor.wt, {s: np.array(xs, dtype=np.int64) for s, xs in injections.items()})
+    order = np.argsort(cor.dst, kind="stable")
+    in_ptr = np.searchsorted(cor.dst[order], np.arange(cor.n + 1))
+    return Query(system, caller[keep], tag, where,
+                 {v: [int(to_sys[x]) for x in xs if keep[x]] for v, xs in read.items()}, in_ptr, order, cor)

@@ -15,8 +15,8 @@ from ``max(0, m - W + 1)`` with period ``q``, for **every** ``s``, not only the 
 The windows range over a finite set, so a repeat always exists; ``limit`` only bounds the work.
 
 Rows are stored packed (``c`` bit planes of ``⌈N/8⌉`` bytes), windows found again through a
-polynomial rolling hash of the rows and **verified byte for byte** before being trusted (a hash
-collision can cost time, never correctness).  One sparse matrix ``M`` with a column block per
+polynomial hash of the rows modulo 2^64, computed for a whole batch of rows at once from prefix sums,
+and **verified byte for byte** before being trusted (a hash collision can cost time, never correctness).  One sparse matrix ``M`` with a column block per
 distinct weight turns a step into one sparse product over the gathered rows ``X_{s-w}``; rows are
 computed in batches of up to the least arc weight ``w₀`` (row ``s + j``, ``j < w₀``, reads only rows
 before ``s``), so a station graph whose arcs weigh hundreds costs one product per hundreds of rows.
@@ -29,11 +29,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from milp_opacity import limits
 from milp_opacity.errors import PeriodSetTooLarge, ReductionError
 
-_MOD = (1 << 61) - 1
 _BATCH_VALUES = 1 << 22  # unpacked values one batch of rows may gather
-_BASE = 1_000_003
 
 
 @dataclass
@@ -132,9 +131,59 @@ def _pack(values: np.ndarray, cap: int) -> np.ndarray:
     return np.concatenate([np.packbits(values >= k, axis=-1, bitorder="little") for k in range(1, cap + 1)], axis=-1)
 
 
-def _row_hash(packed: np.ndarray) -> int:
-    """A row's hash (any function works: equal hashes are only candidates, verified row by row)."""
-    return hash(packed.tobytes())
+_B = 0x9E3779B97F4A7C15  # odd: invertible modulo 2^64
+_B_INV = pow(_B, -1, 1 << 64)
+_LANES = np.random.default_rng(20261223).integers(1, 1 << 63, size=4096, dtype=np.uint64) | np.uint64(1)
+
+
+def _row_hashes(packed: np.ndarray) -> np.ndarray:
+    """A 64-bit hash per packed row (any function works: equal hashes are only candidates, verified row by row)."""
+    count, width = packed.shape
+    lanes = -(-width // 8)
+    buf = np.zeros((count, lanes * 8), dtype=np.uint8)
+    buf[:, :width] = packed
+    words = buf.view(np.uint64)
+    mult = _LANES[np.arange(lanes) % _LANES.size]
+    h = (words * mult).sum(axis=1, dtype=np.uint64) if lanes else np.zeros(count, dtype=np.uint64)
+    h ^= h >> np.uint64(29)
+    return h * np.uint64(0xBF58476D1CE4E5B9)
+
+
+class _Windows:
+    """Hashes of the windows ``(X_{t-W+1}, …, X_t)``, ``H_t = Σ_{i<W} h(X_{t-i})·B^i mod 2^64``, for whole
+    batches at once: with ``S_r = Σ_{j≤r} h_j·B^{-j}`` (stored per row), ``H = B^r·(S_r - S_{r-W})``."""
+
+    def __init__(self, pad: int, zero_hash: int, size: int) -> None:
+        self.pad = pad
+        self.prefix = np.zeros(max(size, pad + 1), dtype=np.uint64)
+        self.next = 0  # rows whose prefix sum is stored
+        self.append(np.full(pad, zero_hash, dtype=np.uint64))
+
+    def append(self, hashes: np.ndarray) -> np.ndarray:
+        """Store the next rows' hashes; return the hashes of the windows ending at them (rows < pad: garbage)."""
+        r0, count = self.next, hashes.size
+        if r0 + count > self.prefix.size:
+            grown = np.zeros(max(2 * self.prefix.size, r0 + count), dtype=np.uint64)
+            grown[: r0] = self.prefix[: r0]
+            self.prefix = grown
+        if count == 0:
+            return hashes
+        inv = np.uint64(pow(_B_INV, r0, 1 << 64)) * _powers(_B_INV, count)
+        fwd = np.uint64(pow(_B, r0, 1 << 64)) * _powers(_B, count)
+        before = self.prefix[r0 - 1] if r0 else np.uint64(0)
+        sums = before + np.cumsum(hashes * inv, dtype=np.uint64)
+        self.prefix[r0: r0 + count] = sums
+        self.next = r0 + count
+        back = np.arange(r0, r0 + count) - self.pad
+        old = np.where(back >= 0, self.prefix[np.maximum(back, 0)], np.uint64(0))
+        return fwd * (sums - old)
+
+
+def _powers(base: int, count: int) -> np.ndarray:
+    """``base^0 … base^(count-1)`` modulo 2^64."""
+    out = np.full(count, base, dtype=np.uint64)
+    out[0] = 1
+    return np.cumprod(out, dtype=np.uint64)
 
 
 def run(system: System, cap: int, limit: int, max_bytes: int) -> Run:
@@ -146,17 +195,15 @@ def run(system: System, cap: int, limit: int, max_bytes: int) -> Run:
                                 f"max_bytes = {max_bytes}; raise it or use smaller arc weights")
     fits = max_bytes // row_bytes if row_bytes else limit + pad + 1
     hist = np.zeros((pad + min(limit + 1, 1024, fits - pad), row_bytes), dtype=np.uint8)
-    zero_hash = _row_hash(np.zeros(row_bytes, dtype=np.uint8))
-    row_hash = [zero_hash] * pad  # hash of row pad + s at index pad + s
-    oldest = pow(_BASE, pad - 1, _MOD)
-    h = 0
-    for _ in range(pad):
-        h = (h * _BASE + zero_hash) % _MOD
-    seen: dict[int, list[int]] = {}
+    windows = _Windows(pad, int(_row_hashes(np.zeros((1, row_bytes), dtype=np.uint8))[0]), hist.shape[0])
+    seen: dict[int, int] = {}  # window hash -> the first row ending such a window
+    more: dict[int, list[int]] = {}  # later rows with a seen hash but another window (hash collisions)
     least = int(system.weights[0]) if system.weights.size else limit + 1
     batch = max(1, min(least, _BATCH_VALUES // max(1, system.weights.size * cap * n)))
     s = 0
+    deadline = limits.current()
     while s <= limit:
+        deadline.check("walk-weight recurrence")
         if pad + s >= hist.shape[0]:
             grown = min(2 * hist.shape[0], pad + limit + 1, fits)
             if grown <= hist.shape[0]:
@@ -165,16 +212,17 @@ def run(system: System, cap: int, limit: int, max_bytes: int) -> Run:
         count = min(batch, limit + 1 - s, hist.shape[0] - pad - s)
         rows = _pack(_steps(system, hist, pad, s, count, cap), cap)
         hist[pad + s: pad + s + count] = rows
-        for t in range(s, s + count):
-            rh = _row_hash(rows[t - s])
-            row_hash.append(rh)
-            h = ((h - row_hash[t] * oldest) * _BASE + rh) % _MOD  # drop X_{t-W}, append X_t
-            if t < system.last_injection:
+        hashes = windows.append(_row_hashes(rows)).tolist()
+        for t in range(max(s, system.last_injection), s + count):
+            h = hashes[t - s]
+            m0 = seen.get(h)
+            if m0 is None:
+                seen[h] = t
                 continue
-            for m in seen.get(h, ()):
+            for m in [m0, *more.get(h, ())]:
                 if np.array_equal(hist[m + 1: m + pad + 1], hist[t + 1: t + pad + 1]):
                     hist[pad + t + 1: pad + s + count] = 0  # the batch's rows past the horizon
                     return Run(system, cap, hist, t, True, start=m - pad + 1, period=t - m)
-            seen.setdefault(h, []).append(t)
+            more.setdefault(h, []).append(t)
         s += count
     return Run(system, cap, hist, limit, False, stopped_by="limit")

@@ -24,12 +24,13 @@ from milp_opacity.errors import UnsupportedError
 from milp_opacity.reduce.digraph import WeightedDigraph
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.relations import EmptyWordClasses, Relation
-from milp_opacity.reduce.walks import WalkWeights, walk_weights
+from milp_opacity.reduce.walks import MAX_LIMIT, WalkWeights, walk_weights_until_certified
 from milp_opacity.ts.instance import Instance
 
 DEFAULT_LIMIT = 200_000
-"""Largest weight the unlabelled-stretch recurrences may run to before they must have certified their
-periodic tails (they stop as soon as they have; on maps that is near the map's diameter)."""
+"""First horizon of the unlabelled-stretch recurrences (they stop as soon as they have certified their periodic
+tails, on maps near the map's diameter); one not certified below it runs again with four times the horizon, up to
+:data:`~milp_opacity.reduce.walks.MAX_LIMIT`, before the station engine gives way."""
 
 
 @dataclass(frozen=True)
@@ -134,8 +135,9 @@ class StationGraph:
         return cached
 
 
-def build_station_graph(inst: Instance, aut: Buchi, *, limit: int = DEFAULT_LIMIT) -> StationGraph:
+def build_station_graph(inst: Instance, aut: Buchi, *, limit: int | None = None) -> StationGraph:
     """Compress ``inst`` to its stations for the automaton ``aut`` (see the module docstring)."""
+    first = DEFAULT_LIMIT if limit is None else limit
     relevant = relevant_propositions(inst, aut)
     stations = [q for q in inst.states if q == inst.initial or inst.label(q) & relevant]
     index = {q: i for i, q in enumerate(stations)}
@@ -176,7 +178,7 @@ def build_station_graph(inst: Instance, aut: Buchi, *, limit: int = DEFAULT_LIMI
         sources = {layer[(v, first)]: inst.weight(q, v) for v in succ[q] if v in uidx}
         if not sources or not targets:
             continue
-        ww = walk_weights(g, sources, limit=limit, targets=targets)
+        ww = walk_weights_until_certified(g, sources, limit=first, max_limit=max(first, MAX_LIMIT), targets=targets)
         walks[s] = ww
         if ww.exact_upto is not None:
             exact = ww.exact_upto if exact is None else min(exact, ww.exact_upto)

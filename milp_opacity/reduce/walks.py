@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection, Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -241,16 +242,21 @@ def _backtrack(q: Query, rows: Run, node: int, s: int) -> Walk:
 
 
 def _to_caller(q: Query, nodes: list[int], arcs: list[int], offset: int) -> Walk:
-    """Drop gadget nodes (summing their arcs into one caller arc) and the super source's offset part."""
+    """Expand contracted corridors, then drop gadget nodes (summing their arcs into one caller arc) and the
+    super source's offset part."""
+    cor = q.corridors
+    base = cor.expand(arcs)
+    wt = cor.base_wt[base]
+    nodes = [int(cor.node[nodes[0]])] + cor.base_dst[base].tolist()
     i = 0
     while q.caller[nodes[i]] < 0:  # the super source and its offset gadget
-        offset += int(q.system.wt[arcs[i]])
+        offset += int(wt[i])
         i += 1
     out_nodes, out_arcs, acc = [int(q.caller[nodes[i]])], [], 0
-    for j in range(i, len(arcs)):
-        acc += int(q.system.wt[arcs[j]])
+    for j in range(i, len(base)):
+        acc += int(wt[j])
         if q.caller[nodes[j + 1]] >= 0:
-            out_arcs.append((int(q.tag[arcs[j]]), acc))
+            out_arcs.append((int(q.tag[base[j]]), acc))
             out_nodes.append(int(q.caller[nodes[j + 1]]))
             acc = 0
     return Walk(tuple(out_nodes), tuple(out_arcs), offset)
@@ -305,6 +311,21 @@ def walk_weights(graph: WeightedDigraph, sources: Mapping[int, UPSet | int], *, 
     tgts = list(range(graph.n)) if targets is None else list(dict.fromkeys(_node_list(graph, targets, "targets")))
     query = compile_query(graph, offsets, tgts, _passes(graph.n, node_filter), min_arcs)
     return WalkWeights(query, run(query.system, 1, int(limit), max_bytes), int(limit), max_bytes)
+
+
+MAX_LIMIT = 1 << 24
+"""The largest horizon :func:`walk_weights_until_certified` grows a query's limit to."""
+
+
+def walk_weights_until_certified(graph: WeightedDigraph, sources: Mapping[int, UPSet | int], *, limit: int,
+                                 max_limit: int = MAX_LIMIT, **kw: Any) -> WalkWeights:
+    """:func:`walk_weights`, run again with a four times larger ``limit`` (up to ``max_limit``) while it stops at
+    its limit uncertified: a fixed horizon is a size cliff (a chain of 196,608 cells has loops of weight 262,152)."""
+    while True:
+        ww = walk_weights(graph, sources, limit=limit, **kw)
+        if ww.certified or ww.stopped_by != "limit" or limit >= max_limit:
+            return ww
+        limit = min(max_limit, 4 * limit)
 
 
 def closed_walk_weights(graph: WeightedDigraph, x: int, *, limit: int, node_filter: NodeFilter = None,

@@ -6,6 +6,7 @@ satisfaction), so the certificate checker can use it without trusting any solver
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -18,16 +19,22 @@ from milp_opacity.ts.instance import Instance
 INF = math.inf
 
 
+def _arc_weights(inst: Instance, path: Sequence[str], close: bool) -> list[int]:
+    """Weights of the arcs along ``path`` (and back to its first state if ``close``): plain dict reads, as a
+    100,000-state loop is checked several times per solve."""
+    edges = inst.edges
+    nxt = list(path[1:]) + [path[0]] if close else path[1:]
+    return [edges[a] for a in zip(path, nxt)]  # type: ignore[index]
+
+
 def loop_weight(inst: Instance, loop: Sequence[str]) -> int:
     """Total travel time of one traversal of the loop, the wrap edge included."""
-    n = len(loop)
-    return sum(inst.weight(loop[i], loop[(i + 1) % n]) for i in range(n))
+    return sum(_arc_weights(inst, loop, True)) if loop else 0
 
 
 def prefix_cost(inst: Instance, lasso: Lasso) -> int:
     """Travel time from ``q0`` to the first loop state (0 if the prefix is empty)."""
-    path = list(lasso.prefix) + [lasso.loop[0]]
-    return sum(inst.weight(path[i], path[i + 1]) for i in range(len(path) - 1))
+    return sum(_arc_weights(inst, list(lasso.prefix) + [lasso.loop[0]], False))
 
 
 def run_prefix_cost(inst: Instance, lasso: Lasso) -> int:
@@ -43,22 +50,32 @@ def period(inst: Instance, lasso: Lasso) -> int:
 
 def gaps(inst: Instance, loop: Sequence[str], ap: str) -> list[int]:
     """Cyclic times between successive visits of ``ap``-states in the loop (wrap gap included)."""
-    n = len(loop)
-    times = [0]
-    for i in range(n):
-        times.append(times[-1] + inst.weight(loop[i], loop[(i + 1) % n]))
+    return _gaps_of(inst, loop, (ap,))[0]
+
+
+def _gaps_of(inst: Instance, loop: Sequence[str], aps: Sequence[str]) -> list[list[int]]:
+    """:func:`gaps` for several propositions, walking the loop's weights once."""
+    if not loop:
+        return [[] for _ in aps]
+    times = [0, *itertools.accumulate(_arc_weights(inst, loop, True))]
     total = times[-1]
-    pos = [times[i] for i in range(n) if ap in inst.label(loop[i])]
-    if not pos:
-        return []
-    return [pos[i + 1] - pos[i] for i in range(len(pos) - 1)] + [pos[0] + total - pos[-1]]
+    labels = [inst.states[q] for q in loop]  # type: ignore[index]
+    out = []
+    for ap in aps:
+        pos = [t for lab, t in zip(labels, times) if ap in lab]
+        out.append([b - a for a, b in zip(pos, pos[1:])] + [pos[0] + total - pos[-1]] if pos else [])
+    return out
 
 
 def surveillance_cost(inst: Instance, lasso: Lasso | Sequence[str], ap: str) -> float:
     """``J_r(ap)``: largest time between successive ``ap`` visits in the periodic part; ``inf`` if never."""
+    return surveillance_costs(inst, lasso, (ap,))[0]
+
+
+def surveillance_costs(inst: Instance, lasso: Lasso | Sequence[str], aps: Sequence[str]) -> list[float]:
+    """:func:`surveillance_cost` for several propositions at once (one pass over a long loop)."""
     loop = lasso.loop if isinstance(lasso, Lasso) else lasso
-    g = gaps(inst, loop, ap)
-    return max(g) if g else INF
+    return [max(g) if g else INF for g in _gaps_of(inst, loop, aps)]
 
 
 def observed_set(inst: Instance, lasso: Lasso, *, loop_only: frozenset[str] = frozenset()) -> frozenset[str]:
@@ -121,10 +138,9 @@ def canonical_word(prefix: Sequence[frozenset[str]], loop: Sequence[frozenset[st
 
 def observed_word(inst: Instance, lasso: Lasso) -> ObsWord:
     """``Obs(r)`` for the ``sequence`` model."""
-    pre = [inst.observed(q) for q in lasso.prefix]
-    lp = [inst.observed(q) for q in lasso.loop]
-    pre = [x for x in pre if x]
-    lp = [x for x in lp if x]
+    states, obs = inst.states, inst.observable
+    pre = [x for x in (states[q] & obs for q in lasso.prefix) if x]  # type: ignore[index,operator]
+    lp = [x for x in (states[q] & obs for q in lasso.loop) if x]  # type: ignore[index,operator]
     if not lp:
         return ObsWord(tuple(pre), ())
     return canonical_word(pre, lp)

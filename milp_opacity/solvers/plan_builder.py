@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from milp_opacity.runs.lasso import Lasso, canonical
-from milp_opacity.runs.semantics import observation, period, run_prefix_cost, surveillance_cost
+from milp_opacity.runs.semantics import observation, period, run_prefix_cost, surveillance_cost, surveillance_costs
 from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
 
@@ -19,8 +19,7 @@ def build_plan(inst: Instance, rho: Lasso, xi: Lasso | None = None, gamma: str |
     if xi is not None:
         xi = canonical(xi)
         assert gamma is not None
-        jxp = surveillance_cost(inst, xi, pi)
-        jxg = surveillance_cost(inst, xi, gamma)
+        jxp, jxg = surveillance_costs(inst, xi, (pi, gamma))
         if not (math.isinf(jxp) or math.isinf(jxg)) and jxp % jxg == 0:
             k = int(jxp // jxg)
     return Plan(

@@ -65,10 +65,19 @@ deciding candidate periods one at a time (seeds 1017, 1025, 1035 of the 200-seed
 budget they get: 3 s or 15 s, for nothing)."""
 CAP_LARGE = 15.0
 LARGE_STATES = 1_000
-"""On maps of at least ``LARGE_STATES`` states the stage may use ``CAP_LARGE`` instead: there the station
-reduction alone takes seconds (a road network of 2,945 junctions: 9.7 s to the set optimum, which has a decoy with
-its word, so that is the sequence answer for every period; with 3 s the stage stopped in its decoy period sets and
-the lazy engine, on a 5,883-state product, ended at the time limit with no plan)."""
+"""On maps of at least ``LARGE_STATES`` states the stage may use ``CAP_LARGE`` plus ``CAP_PER_STATE`` seconds per
+state instead, and ``SHARE_LARGE`` of a limit: there the station reduction alone takes seconds (a road network of
+2,945 junctions: 9.7 s to the set optimum, which has a decoy with its word, so that is the sequence answer for every
+period; with 3 s the stage stopped in its decoy period sets and the lazy engine, on a 5,883-state product, ended at
+the time limit with no plan)."""
+CAP_PER_STATE = 1e-3
+"""The reduction grows with the map, so a fixed cap only moves the cliff: ``case_chain_seq`` 16,384 (98,308
+states) needs 50 s of stage and has its global optimum from it; with a fixed 15 s the lazy engine got a
+1.2-million-row model and ended at any limit with no plan."""
+SHARE_LARGE = 0.75
+"""Share of a limit the stage may use on large maps: the lazy engine that gets the rest proves nothing at that
+size (its largest global proofs in the benchmarks are on products of a few hundred states), so the stage, the only
+engine that scales, gets most of it; a stage that ends early leaves the rest to the lazy engine as before."""
 WORD_CAP = 3.0
 """Seconds a relaxation's optimum may spend looking for a decoy with its rho's word (within the stage's budget):
 on 20×20 maps that search took 9–37 s when it had no cap of its own."""
@@ -88,6 +97,16 @@ LIFT_MAX_STATES = 100_000
 SYNC_CAP = 3.0
 """Seconds the letter-synchronised check may take (it is linear in the map where it applies: 0.05 s on
 ``case_chain_seq`` 650, 3,904 states; where rho's walks are not fixed by their words it gives up early)."""
+LINEAR_CAP_PER_STATE = 3e-5
+"""Seconds per state added to ``WORD_CAP`` and ``SYNC_CAP``: both checks are linear in the map, so a fixed cap is a
+size cliff (``case_chain_seq`` 65,536, 393,220 states: the letter-synchronised check needs about 4 s, and without
+it the set optimum's lower bound is all step 0 proves)."""
+
+
+def linear_cap(cap: float, num_states: int) -> float:
+    """``cap`` plus :data:`LINEAR_CAP_PER_STATE` per state: the time a check linear in the map may take."""
+    return cap + LINEAR_CAP_PER_STATE * num_states
+
 
 
 @dataclass
@@ -105,13 +124,21 @@ class SetRelaxation:
     j_star: float | None = None  # the unconstrained optimum (the set stage's)
 
 
+def stage_budget(num_states: int, time_limit: float | None) -> float:
+    """Seconds the plain stage may use on a map of ``num_states`` states (see ``CAP``, ``CAP_LARGE``)."""
+    if num_states < LARGE_STATES:
+        cap, share = CAP, SHARE
+    else:
+        cap, share = CAP_LARGE + CAP_PER_STATE * num_states, SHARE_LARGE
+    return cap if time_limit is None else min(cap, share * time_limit)
+
+
 def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None, threads: int | None,
                    verbose: bool, max_iterations: int, decode_budget: int) -> SetRelaxation:
     """Solve the ``set`` version with the station engine, then its bigram lift, and keep what holds here."""
     t0 = time.perf_counter()
     out = SetRelaxation()
-    cap = CAP_LARGE if instance.num_states >= LARGE_STATES else CAP
-    budget = cap if time_limit is None else min(cap, SHARE * time_limit)
+    budget = stage_budget(instance.num_states, time_limit)
     kw = dict(solver=solver, threads=threads, verbose=verbose, max_iterations=max_iterations,
               decode_budget=decode_budget)
     done = _stage(instance, out, None, budget, t0, **kw)
@@ -224,7 +251,8 @@ class _StageContext:
         assert r.plan is not None and r.plan.xi is not None and r.plan.gamma is not None
         found = build_plan(self.instance, self.back(r.plan.rho), self.back(r.plan.xi), r.plan.gamma)
         return _sequence_opaque(self.instance, found, self.solver, self.threads,
-                                min(self.budget, time.perf_counter() - self.t0 + WORD_CAP), self.t0)
+                                min(self.budget, time.perf_counter() - self.t0
+                                    + linear_cap(WORD_CAP, self.instance.num_states)), self.t0)
 
 
 def _from_optimum(ctx: _StageContext, r: Result) -> bool:
@@ -241,7 +269,8 @@ def _from_optimum(ctx: _StageContext, r: Result) -> bool:
     else:
         plan = ctx.word_decoy(r)
     if plan is None:
-        ctx.stats["outcome"] = f"global lower bound J_rho ≥ {out.floor} ({model} optimum; its rho shows no decoy's word)"
+        ctx.stats["outcome"] = (f"global lower bound J_rho ≥ {out.floor} ({model} optimum; no decoy showing its "
+                                "rho's word found)")
         return False
     res = Result(method="milp", status=Status.OPTIMAL, termination=Termination.COMPLETED, solver=ctx.solver,
                  J_star=r.J_star, plan=plan, objective=plan.J_rho, bound=plan.J_rho, gap=0.0)
@@ -287,7 +316,8 @@ def _letter_sync(instance: Instance, out: SetRelaxation, solver: str, time_limit
     if out.floor is not None and out.floor > level:  # the seed's J is the floor already
         return False
     # its own cap, not the stage's share: it is cheap where it applies and gives up early where it does not
-    budget = SYNC_CAP if time_limit is None else min(SYNC_CAP, max(0.0, 0.9 * time_limit - (time.perf_counter() - t0)))
+    cap = linear_cap(SYNC_CAP, instance.num_states)
+    budget = cap if time_limit is None else min(cap, max(0.0, 0.9 * time_limit - (time.perf_counter() - t0)))
     got = _refute(instance, level, budget)
     if got is None:
         out.stats["letter_sync"] = {"level": level, "seed": _key(seed),
@@ -420,7 +450,8 @@ def letter_sync_after(instance: Instance, result: Result, t_start: float, time_l
             result.status is Status.OPTIMAL and not result.bounds):
         return
     left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
-    budget = SYNC_CAP if left is None else min(SYNC_CAP, left)
+    cap = linear_cap(SYNC_CAP, instance.num_states)
+    budget = cap if left is None else min(cap, left)
     got = _refute(instance, int(plan.J_rho) - 1, budget) if budget > 0 else None
     if got is None:
         return

@@ -34,7 +34,11 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import networkx as nx
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import breadth_first_order, connected_components
 
+from milp_opacity.buchi.translate import Buchi
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso, canonical, least_rotation, primitive_root_length
 from milp_opacity.runs.semantics import period
@@ -145,25 +149,8 @@ def _cheapest_run_with_loop(prod: Product, pre_dist: dict[int, int], pre_par: di
     is accepted iff its product path reaches a node ``(z_j, b)`` with ``(b, j)`` good, so the cheapest such
     product path gives the least prefix cost over all representations, the canonical one included.
     """
-    aut, m = prod.automaton, len(z)
-    g = nx.DiGraph()
-    for b in range(aut.num_states):
-        for j in range(m):
-            g.add_node((b, j))
-            nxt = (j + 1) % m
-            for b2 in aut.successors(b, prod.instance.label(z[nxt])):
-                g.add_edge((b, j), (b2, nxt))
-    good: set[tuple[int, int]] = set()
-    for comp in nx.strongly_connected_components(g):
-        node = next(iter(comp))
-        if (len(comp) > 1 or g.has_edge(node, node)) and any(b in aut.accepting for b, _ in comp):
-            good |= comp
-    todo = list(good)  # everything that reaches a good node is good: one backward search from all of them
-    while todo:
-        for pred in g.predecessors(todo.pop()):
-            if pred not in good:
-                good.add(pred)
-                todo.append(pred)
+    aut = prod.automaton
+    good = [(int(x) % aut.num_states, int(x) // aut.num_states) for x in _good_phases(aut, prod.instance, z)]
     targets = [(pre_dist[prod.index[(z[j], b)]], j, prod.index[(z[j], b)]) for b, j in good
                if (z[j], b) in prod.index and prod.index[(z[j], b)] in pre_dist]
     if not targets:
@@ -171,6 +158,41 @@ def _cheapest_run_with_loop(prod: Product, pre_dist: dict[int, int], pre_par: di
     cost, j, node = min(targets)
     lasso = canonical(Lasso([prod.ts_state(x) for x in _walk_to(pre_par, node)], z[j:] + z[:j]))
     return cost, lasso
+
+
+def _good_phases(aut: Buchi, instance: Instance, z: list[str]) -> np.ndarray:
+    """The good nodes ``j·|B| + b`` of B × phases: those that reach a non-trivial strongly connected component
+    with an accepting state (sparse graph search: the loop of a map's optimum has 100,000 phases)."""
+    nb, m = aut.num_states, len(z)
+    src: list[int] = []
+    dst: list[int] = []
+    for j in range(m):
+        nxt = (j + 1) % m
+        label = instance.label(z[nxt])
+        for b in range(nb):
+            for b2 in aut.successors(b, label):
+                src.append(j * nb + b)
+                dst.append(nxt * nb + b2)
+    n = nb * m
+    a, b_ = np.array(src, dtype=np.int64), np.array(dst, dtype=np.int64)
+    g = sp.csr_matrix((np.ones(a.size, dtype=np.int8), (a, b_)), shape=(n, n))
+    _, comp = connected_components(g, directed=True, connection="strong")
+    size = np.bincount(comp, minlength=n)
+    nontrivial = size[comp] > 1
+    nontrivial[a[a == b_]] = True
+    acc = np.zeros(n, dtype=bool)
+    acc[[j * nb + b for j in range(m) for b in aut.accepting]] = True
+    hit = np.zeros(comp.max() + 1 if n else 0, dtype=bool)
+    hit[comp[nontrivial & acc]] = True
+    seeds = np.flatnonzero(hit[comp] & nontrivial)
+    if not seeds.size:
+        return seeds
+    # everything that reaches a seed is good: one backward search from a virtual root pointing at the seeds
+    back = sp.csr_matrix((np.ones(a.size + seeds.size, dtype=np.int8),
+                          (np.concatenate([b_, np.full(seeds.size, n)]), np.concatenate([a, seeds]))),
+                         shape=(n + 1, n + 1))
+    order = breadth_first_order(back, n, directed=True, return_predecessors=False)
+    return np.sort(order[order < n])
 
 
 def _walk_to(par: dict[int, int], v: int) -> list[int]:

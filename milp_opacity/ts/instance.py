@@ -7,6 +7,7 @@ legal choices.
 
 from __future__ import annotations
 
+import copy
 import difflib
 import hashlib
 import json
@@ -23,6 +24,8 @@ import networkx as nx
 from milp_opacity.errors import FormulaError, InstanceError
 
 OBSERVATION_MODELS = ("set", "sequence")
+_MISSION_FIELDS = frozenset({"observation", "formula", "optimize", "decoys"})
+"""Fields :meth:`Instance.with_options` may change without validating the states and edges again."""
 
 
 def _short(value: Any) -> str:
@@ -124,6 +127,11 @@ class Instance:
         self._check_states()
         self._check_edges()
         self._check_propositions()
+        self._check_mission()
+        self._check_extras()
+
+    def _check_mission(self) -> None:
+        """What is optimized and observed, the observation model and the formula (after the propositions)."""
         self._check_roles()
         if self.observation not in OBSERVATION_MODELS:
             raise InstanceError(
@@ -133,7 +141,6 @@ class Instance:
         if not isinstance(self.formula, str) or not self.formula.strip():
             raise FormulaError("formula: give an LTL formula in Spot syntax (use 'true' for no extra mission)")
         self._check_formula()
-        self._check_extras()
 
     def _check_states(self) -> None:
         """States, their labels and the initial state (names become strings)."""
@@ -441,7 +448,18 @@ class Instance:
         return key
 
     def with_options(self, **changes: Any) -> Instance:
-        """A copy with some mission fields changed (validated again)."""
+        """A copy with some mission fields changed (validated again).
+
+        Changing only :data:`_MISSION_FIELDS` keeps the validated states and edges (shared, read-only) and checks
+        the mission again: solvers switch a map's observation model or formula, and re-validating 400,000 states
+        and their edges took seconds each time."""
+        if changes and changes.keys() <= _MISSION_FIELDS:
+            new = copy.copy(self)
+            new._cache = {}
+            for key, value in changes.items():
+                setattr(new, key, value)
+            new._check_mission()
+            return new
         d = self.to_dict()
         d.update(changes)
         return Instance(**d)
