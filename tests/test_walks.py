@@ -520,3 +520,23 @@ def test_a_long_corridor_costs_few_rows() -> None:
     assert ww._query.system.n <= 4 and ww._query.corridors.renumber.size >= n  # the copies of 0, its successor
     walk = ww.walk(0, 2 * n)
     assert walk is not None and len(walk.nodes) == 2 * n + 1 and walk.nodes[n] == 0
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_window_hashes_agree_whatever_the_batches(seed: int) -> None:
+    """The window hashes are ``Σ_{i<W} h_{t-i}·B^i mod 2^64`` whether a batch is hashed row by row (short batches)
+    or in one vectorised step (long ones): equal windows in different batches must get equal hashes."""
+    rng = random.Random(seed)
+    pad = rng.randrange(1, 60)
+    hashes = [rng.getrandbits(64) for _ in range(rng.randrange(200, 600))]
+    win = recurrence._Windows(pad, 12345, 8)
+    got: list[int] = []
+    i = 0
+    while i < len(hashes):
+        k = rng.choice([1, 2, 5, 31, 32, 33, 100])
+        got += win.append(np.array(hashes[i: i + k], dtype=np.uint64))
+        i += k
+    rows = [12345] * pad + hashes
+    for t in range(pad, len(rows)):
+        want = sum(rows[t - j] * pow(recurrence._B, j, 1 << 64) for j in range(pad)) % (1 << 64)
+        assert got[t - pad] == want

@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from milp_opacity import limits
 from milp_opacity.errors import PeriodSetTooLarge, ReductionError
 
 _BATCH_VALUES = 1 << 22  # unpacked values one batch of rows may gather
@@ -133,50 +132,66 @@ def _pack(values: np.ndarray, cap: int) -> np.ndarray:
 
 _B = 0x9E3779B97F4A7C15  # odd: invertible modulo 2^64
 _B_INV = pow(_B, -1, 1 << 64)
-_LANES = np.random.default_rng(20261223).integers(1, 1 << 63, size=4096, dtype=np.uint64) | np.uint64(1)
+
+
+_M64 = (1 << 64) - 1
+_SCALAR_ROWS = 32
+"""Batches shorter than this update the window hashes row by row in Python (numpy's per-call cost would dominate:
+a road map whose least arc weight is 1 has batches of one row); longer ones in one vectorised step.  Both compute
+the same numbers."""
 
 
 def _row_hashes(packed: np.ndarray) -> np.ndarray:
     """A 64-bit hash per packed row (any function works: equal hashes are only candidates, verified row by row)."""
-    count, width = packed.shape
-    lanes = -(-width // 8)
-    buf = np.zeros((count, lanes * 8), dtype=np.uint8)
-    buf[:, :width] = packed
-    words = buf.view(np.uint64)
-    mult = _LANES[np.arange(lanes) % _LANES.size]
-    h = (words * mult).sum(axis=1, dtype=np.uint64) if lanes else np.zeros(count, dtype=np.uint64)
-    h ^= h >> np.uint64(29)
-    return h * np.uint64(0xBF58476D1CE4E5B9)
+    return np.fromiter((hash(r.tobytes()) & _M64 for r in packed), dtype=np.uint64, count=packed.shape[0])
 
 
 class _Windows:
-    """Hashes of the windows ``(X_{t-W+1}, …, X_t)``, ``H_t = Σ_{i<W} h(X_{t-i})·B^i mod 2^64``, for whole
-    batches at once: with ``S_r = Σ_{j≤r} h_j·B^{-j}`` (stored per row), ``H = B^r·(S_r - S_{r-W})``."""
+    """Hashes of the windows ``(X_{t-W+1}, …, X_t)``, ``H_t = Σ_{i<W} h(X_{t-i})·B^i mod 2^64``: with
+    ``S_r = Σ_{j≤r} h_j·B^{-j}`` (stored per row), ``H_r = B^r·(S_r - S_{r-W})``, so a whole batch takes a few
+    numpy operations, and equal windows anywhere get equal hashes."""
 
     def __init__(self, pad: int, zero_hash: int, size: int) -> None:
         self.pad = pad
         self.prefix = np.zeros(max(size, pad + 1), dtype=np.uint64)
         self.next = 0  # rows whose prefix sum is stored
+        self.fwd, self.inv = 1, 1  # B^next, B^-next
         self.append(np.full(pad, zero_hash, dtype=np.uint64))
 
-    def append(self, hashes: np.ndarray) -> np.ndarray:
+    def append(self, hashes: np.ndarray) -> list[int]:
         """Store the next rows' hashes; return the hashes of the windows ending at them (rows < pad: garbage)."""
         r0, count = self.next, hashes.size
         if r0 + count > self.prefix.size:
             grown = np.zeros(max(2 * self.prefix.size, r0 + count), dtype=np.uint64)
             grown[: r0] = self.prefix[: r0]
             self.prefix = grown
-        if count == 0:
-            return hashes
-        inv = np.uint64(pow(_B_INV, r0, 1 << 64)) * _powers(_B_INV, count)
-        fwd = np.uint64(pow(_B, r0, 1 << 64)) * _powers(_B, count)
+        if count < _SCALAR_ROWS:
+            return self._append_rows(hashes.tolist())
+        inv = np.uint64(self.inv) * _powers(_B_INV, count)
+        fwd = np.uint64(self.fwd) * _powers(_B, count)
         before = self.prefix[r0 - 1] if r0 else np.uint64(0)
         sums = before + np.cumsum(hashes * inv, dtype=np.uint64)
         self.prefix[r0: r0 + count] = sums
         self.next = r0 + count
+        self.fwd = self.fwd * pow(_B, count, 1 << 64) & _M64
+        self.inv = self.inv * pow(_B_INV, count, 1 << 64) & _M64
         back = np.arange(r0, r0 + count) - self.pad
         old = np.where(back >= 0, self.prefix[np.maximum(back, 0)], np.uint64(0))
-        return fwd * (sums - old)
+        return (fwd * (sums - old)).tolist()
+
+    def _append_rows(self, hashes: list[int]) -> list[int]:
+        out = []
+        r = self.next
+        total = int(self.prefix[r - 1]) if r else 0
+        fwd, inv, prefix, pad = self.fwd, self.inv, self.prefix, self.pad
+        for h in hashes:
+            total = (total + h * inv) & _M64
+            prefix[r] = total
+            old = int(prefix[r - pad]) if r >= pad else 0
+            out.append(fwd * (total - old) & _M64)
+            fwd, inv, r = fwd * _B & _M64, inv * _B_INV & _M64, r + 1
+        self.next, self.fwd, self.inv = r, fwd, inv
+        return out
 
 
 def _powers(base: int, count: int) -> np.ndarray:
@@ -201,9 +216,7 @@ def run(system: System, cap: int, limit: int, max_bytes: int) -> Run:
     least = int(system.weights[0]) if system.weights.size else limit + 1
     batch = max(1, min(least, _BATCH_VALUES // max(1, system.weights.size * cap * n)))
     s = 0
-    deadline = limits.current()
     while s <= limit:
-        deadline.check("walk-weight recurrence")
         if pad + s >= hist.shape[0]:
             grown = min(2 * hist.shape[0], pad + limit + 1, fits)
             if grown <= hist.shape[0]:
@@ -212,7 +225,7 @@ def run(system: System, cap: int, limit: int, max_bytes: int) -> Run:
         count = min(batch, limit + 1 - s, hist.shape[0] - pad - s)
         rows = _pack(_steps(system, hist, pad, s, count, cap), cap)
         hist[pad + s: pad + s + count] = rows
-        hashes = windows.append(_row_hashes(rows)).tolist()
+        hashes = windows.append(_row_hashes(rows))
         for t in range(max(s, system.last_injection), s + count):
             h = hashes[t - s]
             m0 = seen.get(h)

@@ -137,7 +137,7 @@ class StationGraph:
 
 def build_station_graph(inst: Instance, aut: Buchi, *, limit: int | None = None) -> StationGraph:
     """Compress ``inst`` to its stations for the automaton ``aut`` (see the module docstring)."""
-    first = DEFAULT_LIMIT if limit is None else limit
+    horizon0 = DEFAULT_LIMIT if limit is None else limit
     relevant = relevant_propositions(inst, aut)
     stations = [q for q in inst.states if q == inst.initial or inst.label(q) & relevant]
     index = {q: i for i, q in enumerate(stations)}
@@ -178,7 +178,7 @@ def build_station_graph(inst: Instance, aut: Buchi, *, limit: int | None = None)
         sources = {layer[(v, first)]: inst.weight(q, v) for v in succ[q] if v in uidx}
         if not sources or not targets:
             continue
-        ww = walk_weights_until_certified(g, sources, limit=first, max_limit=max(first, MAX_LIMIT), targets=targets)
+        ww = walk_weights_until_certified(g, sources, limit=horizon0, max_limit=max(horizon0, MAX_LIMIT), targets=targets)
         walks[s] = ww
         if ww.exact_upto is not None:
             exact = ww.exact_upto if exact is None else min(exact, ww.exact_upto)

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from milp_opacity import limits
 from milp_opacity.errors import ReductionError
 from milp_opacity.reduce.bitsets import from_array
 from milp_opacity.reduce.digraph import WeightedDigraph
@@ -325,6 +326,7 @@ def walk_weights_until_certified(graph: WeightedDigraph, sources: Mapping[int, U
         ww = walk_weights(graph, sources, limit=limit, **kw)
         if ww.certified or ww.stopped_by != "limit" or limit >= max_limit:
             return ww
+        limits.current().check("walk-weight recurrence")  # a larger run only while the solve has time
         limit = min(max_limit, 4 * limit)
 
 
