@@ -18,13 +18,14 @@ from milp_opacity import limits
 from milp_opacity.errors import UnsupportedError
 from milp_opacity.reduce.digraph import WeightedDigraph
 from milp_opacity.reduce.periods import UPSet
+from milp_opacity.reduce.walks import MAX_LIMIT as WALKS_MAX_LIMIT
 from milp_opacity.reduce.walks import WalkWeights, walk_weights_until_certified
 
 State = tuple[int, Hashable]  # (base node, monitor)
 DEFAULT_LIMIT = 200_000
 """The first weight horizon of a monitor query; a query not certified periodic below it is run again with a
 horizon four times larger, up to ``MAX_LIMIT`` (a chain of 196,608 cells has decoy loops of weight 262,152)."""
-MAX_LIMIT = 1 << 24
+MAX_LIMIT = WALKS_MAX_LIMIT
 """Beyond this horizon an uncertified query is refused (:class:`~milp_opacity.errors.UnsupportedError`): its
 weights would be exact only below the horizon, and every caller reads them as exact for every weight."""
 MAX_STATES = 200_000

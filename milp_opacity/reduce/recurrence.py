@@ -15,8 +15,9 @@ from ``max(0, m - W + 1)`` with period ``q``, for **every** ``s``, not only the 
 The windows range over a finite set, so a repeat always exists; ``limit`` only bounds the work.
 
 Rows are stored packed (``c`` bit planes of ``⌈N/8⌉`` bytes), windows found again through a
-polynomial hash of the rows modulo 2^64, computed for a whole batch of rows at once from prefix sums,
-and **verified byte for byte** before being trusted (a hash collision can cost time, never correctness).  One sparse matrix ``M`` with a column block per
+polynomial hash of the rows modulo 2^64 (from prefix sums, a batch of rows at once) and **verified
+byte for byte** before being trusted (a hash collision can cost time, never correctness).  One sparse
+matrix ``M`` with a column block per
 distinct weight turns a step into one sparse product over the gathered rows ``X_{s-w}``; rows are
 computed in batches of up to the least arc weight ``w₀`` (row ``s + j``, ``j < w₀``, reads only rows
 before ``s``), so a station graph whose arcs weigh hundreds costs one product per hundreds of rows.
@@ -130,11 +131,9 @@ def _pack(values: np.ndarray, cap: int) -> np.ndarray:
     return np.concatenate([np.packbits(values >= k, axis=-1, bitorder="little") for k in range(1, cap + 1)], axis=-1)
 
 
+_M64 = (1 << 64) - 1
 _B = 0x9E3779B97F4A7C15  # odd: invertible modulo 2^64
 _B_INV = pow(_B, -1, 1 << 64)
-
-
-_M64 = (1 << 64) - 1
 _SCALAR_ROWS = 32
 """Batches shorter than this update the window hashes row by row in Python (numpy's per-call cost would dominate:
 a road map whose least arc weight is 1 has batches of one row); longer ones in one vectorised step.  Both compute
