@@ -205,7 +205,8 @@ def _maps(tl: float) -> list[Task]:
 
 
 SEQUENCE_SIZES: dict[str, tuple[int, ...]] = {f"{fam}_seq": ns for fam, ns in SCALING_SIZES.items()}
-SEQUENCE_SIZES["case_chain_seq"] = SCALING_SIZES["case_chain"] + (128, 256, 512, 1024, 2048, 4096, 8192, 16384, 32768)
+SEQUENCE_SIZES["case_chain_seq"] = SCALING_SIZES["case_chain"] + (128, 256, 512, 1024, 2048, 4096, 6144, 8192, 16384,
+                                                                 32768, 65536, 98304)
 FIT = "fit"
 """``max_loop_steps=FIT``: the reference's loop bound is the known optimum's loop length (``loop_states``), the least
 that lets it find the optimum: with its default of 8 it answers ``case_chain_seq`` "infeasible within bounds" at

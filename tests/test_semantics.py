@@ -307,3 +307,18 @@ def test_certificate_serializes(case_study: mo.Instance) -> None:
     assert '"inf"' in text and '"harmonic_decoy"' in text
     plan = build_plan(case_study, RHO, XI, "recharge")
     assert mo.Plan.from_dict(json.loads(json.dumps(plan.to_dict()))).to_dict() == plan.to_dict()
+
+
+def test_a_run_that_is_its_own_decoy_is_measured_once_with_the_same_numbers(case_study: mo.Instance) -> None:
+    """rho = xi (the sequence answer of docs/semantics.md): the builder and the checker measure the lasso once;
+    the numbers are those of the same run written as another lasso (measured separately), claims still checked."""
+    seq = case_study.with_options(observation="sequence")
+    same = build_plan(seq, XI, XI, "recharge")
+    assert (same.J_rho, same.period, same.k, same.J_xi_pi, same.J_xi_gamma, same.xi_period) == (8, 8, 1, 8, 8, 8)
+    rotated = Lasso(["q0", "q2"], ["q3", "q0", "q1", "q0", "q2"])  # the same run, not the same lasso
+    other = build_plan(seq, XI, rotated, "recharge")
+    assert dataclasses.asdict(other) == dataclasses.asdict(same)
+    cert, ref = certify(seq, same), certify(seq, dataclasses.replace(same, xi=rotated))
+    assert cert.ok and ref.ok and cert.computed == ref.computed
+    for field, value in (("J_xi_pi", 4), ("xi_period", 4), ("J_xi_gamma", 16)):
+        assert failed(seq, dataclasses.replace(same, **{field: value})) == {"claimed_values"}

@@ -361,8 +361,10 @@ def test_memory_cap_and_release() -> None:
     capped = walk_weights(slow, {0: 0}, limit=10_000, max_bytes=300)
     assert not capped.certified and capped.stopped_by == "memory" and capped.exact_upto == capped.horizon
     assert 150 < capped.horizon <= 300 - 97 and capped.weights(1).elements(0, 300) == [1, 90, 98, 179, 187, 195]
-    with pytest.raises(PeriodSetTooLarge):
-        walk_weights(WeightedDigraph(2, [(0, 1, 5000)]), {0: 0}, limit=10, max_bytes=1000)
+    with pytest.raises(PeriodSetTooLarge):  # a window of 5,000 rows (weights 4,999 and 5,000 share no factor)
+        walk_weights(WeightedDigraph(2, [(0, 1, 5000), (0, 1, 4999)]), {0: 0}, limit=10, max_bytes=1000)
+    one = walk_weights(WeightedDigraph(2, [(0, 1, 5000)]), {0: 0}, limit=10_000, max_bytes=1000)
+    assert one.scale == 5000 and one.weights(1) == UPSet.finite([5000])  # one row per 5,000: no window to refuse
     ww = walk_weights(g, {0: 0}, limit=10_000)
     before = ww.walk(2, 503)
     ww.release_rows()
@@ -540,3 +542,61 @@ def test_window_hashes_agree_whatever_the_batches(seed: int) -> None:
     for t in range(pad, len(rows)):
         want = sum(rows[t - j] * pow(recurrence._B, j, 1 << 64) for j in range(pad)) % (1 << 64)
         assert got[t - pad] == want
+
+
+def _scaled(w: Weights, g: int) -> Weights:
+    return Weights(tuple(g * x for x in w.finite), g * w.start, g * w.step)
+
+
+def scaled_case(seed: int) -> tuple[Case, int]:
+    """:func:`random_case` with every weight (arcs, offsets) multiplied by a random factor ``g``."""
+    base = random_case(seed)
+    g = random.Random(-seed - 1).choice([2, 3, 5, 12])
+    return Case(base.n, [(u, v, _scaled(w, g)) for u, v, w in base.arcs],
+                {x: _scaled(o, g) for x, o in base.sources.items()}, base.targets, base.allowed, base.min_arcs), g
+
+
+@pytest.mark.parametrize("seed", range(120))
+def test_a_common_factor_of_the_weights_is_divided_out_exactly(seed: int) -> None:
+    """Every weight (arcs, offsets) times ``g``: the query runs on weights divided by their gcd (``Query.scale``) and
+    its answers (weight sets, walks, capped counts, what is exact) are the brute force's on the scaled case."""
+    case, g = scaled_case(seed)
+    rng = random.Random(seed)
+    ww = case.query(limit=20_000 * g)
+    plain = any(w.step for _, _, w in case.arcs) or any(o.step or len(o.finite) != 1 for o in case.sources.values())
+    empty = ww._query.system.src.size == 0  # no arc left after pruning: nothing to scale
+    assert ww.scale % g == 0 or plain or empty  # offset and arc-set gadgets have unit arcs: no factor then
+    assert ww.certified and ww.threshold is not None and ww.period is not None
+    bound = max(200, 3 * (ww.threshold + ww.period))
+    ref, counts = case.reference(bound)
+    for v in ww.targets:
+        assert ww.weights(v).elements(0, bound) == sorted(ref[v]), f"node {v}: {ww.weights(v)}"
+        for w in rng.sample(range(bound + 1), 6) + sorted(ref[v])[:3]:
+            walk = ww.walk(v, w)
+            assert (walk is None) == (w not in ref[v])
+            if walk is not None:
+                case.check_walk(walk, v, w)
+                for other in ww.walks(v, w, k=3):
+                    case.check_walk(other, v, w)
+            assert ww.walk_count(v, w) == min(2, counts.get((v, w), 0))
+
+
+def test_most_scaled_cases_use_the_factor() -> None:
+    """The test above exercises the division: a good share of its cases run in units of their factor."""
+    used = 0
+    for seed in range(120):
+        case, g = scaled_case(seed)
+        used += case.query(limit=20_000 * g).scale > 1
+    assert used >= 30, used
+
+
+def test_an_uncertified_scaled_answer_is_exact_up_to_its_horizon() -> None:
+    """Rows 0..h of a system in units of g cover every weight below (h + 1)·g: that is the horizon it reports."""
+    g = WeightedDigraph(2, [(0, 0, 970), (0, 1, 10), (1, 1, 890)])
+    ww = walk_weights(g, {0: 0}, limit=2_000)
+    assert ww.scale == 10 and not ww.certified and ww.stopped_by == "limit"
+    assert ww.horizon == 2_009 and ww.exact_upto == 2_009
+    assert ww.weights(1).elements(0, 2_009) == [10, 900, 980, 1_790, 1_870, 1_950]
+    assert ww.walk(1, 1_955) is None and ww.walk_count(1, 1_870) == 1
+    with pytest.raises(ReductionError):
+        ww.walk(1, 2_010)

@@ -153,13 +153,17 @@ class Buchi:
 
     def successors(self, b: int, aps_true: Iterable[str]) -> list[int]:
         """States reached from ``b`` reading the letter ``aps_true``."""
-        key = (b, aps_true if isinstance(aps_true, frozenset) else frozenset(aps_true))
+        return list(self.moves(b, aps_true if isinstance(aps_true, frozenset) else frozenset(aps_true)))
+
+    def moves(self, b: int, aps_true: frozenset[str]) -> tuple[int, ...]:
+        """:meth:`successors` as the memo's own tuple (no copy: products call it once per arc)."""
+        key = (b, aps_true)
         got = self._memo.get(key)
         if got is None:
-            let = self.letter(key[1])
+            let = self.letter(aps_true)
             got = self._memo[key] = tuple(d for d, cond in self.edges[b]
                                           if (cond & let) != buddy.bddfalse)  # type: ignore[operator]
-        return list(got)
+        return got  # type: ignore[return-value]
 
     def to_dot(self) -> str:
         """Spot's own DOT rendering of the automaton."""

@@ -21,6 +21,7 @@ from milp_opacity.runs.semantics import (
     satisfies,
     structural_problems,
     surveillance_cost,
+    surveillance_costs,
 )
 from milp_opacity.ts.instance import Instance
 
@@ -126,7 +127,8 @@ def certify(instance: Instance, plan: Plan, *, opacity: bool | None = None) -> C
         if plan.xi is None:
             fails.append(Failure("xi_is_run", "the plan has no decoy run xi, so opacity cannot hold"))
         else:
-            xprobs = structural_problems(instance, plan.xi, "xi")
+            same = plan.xi == rho  # a run that is its own decoy: its lasso's checks are rho's (measured once)
+            xprobs = [] if same else structural_problems(instance, plan.xi, "xi")
             if xprobs:
                 fails.append(Failure("xi_is_run", "; ".join(xprobs)))
             else:
@@ -155,10 +157,14 @@ def _check_decoy(instance: Instance, plan: Plan, comp: dict[str, Any], fails: li
         fails.append(Failure("gamma_is_decoy", f"gamma = {gamma!r} is not a decoy candidate; candidates: "
                                                f"{sorted(instance.decoys)}", {"gamma": gamma}))  # type: ignore[arg-type]
         return
-    comp["J_xi_pi"] = jp = surveillance_cost(instance, xi, pi)
-    comp["J_xi_gamma"] = jg = surveillance_cost(instance, xi, gamma)
-    comp["xi_period"] = period(instance, xi)
-    comp["xi_observation"] = observation(instance, xi)
+    same = xi == plan.rho  # the same lasso: the same numbers (rho's are in ``comp``; no second pass over it)
+    if same:
+        jp, jg = comp["J_rho"], surveillance_cost(instance, xi, gamma)
+    else:
+        jp, jg = surveillance_costs(instance, xi, (pi, gamma))
+    comp["J_xi_pi"], comp["J_xi_gamma"] = jp, jg
+    comp["xi_period"] = comp["period"] if same else period(instance, xi)
+    comp["xi_observation"] = comp["observation"] if same else observation(instance, xi)
     mission = instance.decoy_mission(gamma)
     if not satisfies(instance, mission, xi):
         fails.append(Failure("xi_satisfies_decoy_mission", f"xi does not satisfy {mission} (Spot word acceptance)"

@@ -60,17 +60,7 @@ class LoopGraph:
 
 def _loop_components(prod: Product) -> dict[int, int]:
     """Product node -> id of its SCC, for SCCs that contain a cycle and an accepting node."""
-    comp_of: dict[int, int] = {}
-    g = prod.graph
-    for cid, comp in enumerate(nx.strongly_connected_components(g)):
-        if len(comp) == 1:
-            (v,) = comp
-            if not g.has_edge(v, v):
-                continue
-        if comp & prod.accepting:
-            for v in comp:
-                comp_of[v] = cid
-    return comp_of
+    return prod.loop_components
 
 
 def plain_loop_graph(prod: Product) -> LoopGraph:

@@ -16,6 +16,9 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import networkx as nx
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from milp_opacity import limits
 from milp_opacity.buchi.translate import Buchi, buchi
@@ -71,18 +74,52 @@ class Product:
         return p
 
     @cached_property
+    def adjacency(self) -> csr_matrix:
+        """The successor lists as a sparse 0/1 matrix (row ``u``, column ``v`` for each arc), for scipy's graph routines."""
+        n = len(self.nodes)
+        lengths = np.fromiter((len(s) for s in self.succ), dtype=np.int64, count=n)
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(lengths, out=indptr[1:])
+        indices = np.fromiter((v for s in self.succ for v in s), dtype=np.int64, count=int(indptr[-1]))
+        return csr_matrix((np.ones(len(indices), dtype=np.int8), indices, indptr), shape=(n, n))
+
+    @cached_property
+    def loop_components(self) -> dict[int, int]:
+        """Node -> id of its strongly connected component, for components holding a cycle and an accepting node.
+
+        Where every accepting loop lives.  Computed with scipy on :attr:`adjacency` (a networkx graph of a
+        map-sized product took seconds to build); ids only tell components apart.  Nodes in increasing order.
+        """
+        n = len(self.nodes)
+        if n == 0:
+            return {}
+        adj = self.adjacency
+        ncomp, labels = connected_components(adj, directed=True, connection="strong")
+        size = np.bincount(labels, minlength=ncomp)
+        rows = np.repeat(np.arange(n), np.diff(adj.indptr))
+        cyclic = size >= 2
+        cyclic[labels[rows[adj.indices == rows]]] = True  # a self-loop is a cycle
+        accepting = np.zeros(ncomp, dtype=bool)
+        if self.accepting:
+            accepting[labels[np.fromiter(self.accepting, dtype=np.int64)]] = True
+        keep = np.flatnonzero((cyclic & accepting)[labels])
+        return dict(zip(keep.tolist(), labels[keep].tolist()))
+
+    @cached_property
     def accepting_scc_nodes(self) -> frozenset[int]:
         """Nodes lying on some cycle through an accepting node (where any accepting loop lives)."""
-        out: set[int] = set()
-        g = self.graph
-        for comp in nx.strongly_connected_components(g):
-            if len(comp) == 1:
-                (v,) = comp
-                if not g.has_edge(v, v):
-                    continue
-            if comp & self.accepting:
-                out |= comp
-        return frozenset(out)
+        return frozenset(self.loop_components)
+
+    @cached_property
+    def reachable(self) -> frozenset[int]:
+        """Nodes reachable from the initial nodes (all of them in a product built here; a guard for others)."""
+        if not self.initial:
+            return frozenset()
+        seen = np.zeros(len(self.nodes), dtype=bool)
+        for v in self.initial:
+            if not seen[v]:
+                seen[breadth_first_order(self.adjacency, v, directed=True, return_predecessors=False)] = True
+        return frozenset(np.flatnonzero(seen).tolist())
 
     def sizes(self) -> dict[str, int]:
         return {
@@ -118,7 +155,6 @@ def build_product(instance: Instance, formula: str) -> Product:
     if cached is not None:
         return cached  # type: ignore[return-value]
     aut = buchi(formula)
-    letters: dict[str, object] = {q: aut.letter(instance.label(q)) for q in instance.states}
     nodes: list[tuple[str, int]] = []
     index: dict[tuple[str, int], int] = {}
 
@@ -130,11 +166,8 @@ def build_product(instance: Instance, formula: str) -> Product:
             queue.append(index[key2])
         return index[key2]
 
-    from spot import buddy
-
-    def step(b: int, q: str) -> list[int]:
-        let = letters[q]
-        return [d for d, cond in aut.edges[b] if (cond & let) != buddy.bddfalse]  # type: ignore[operator]
+    def step(b: int, q: str) -> tuple[int, ...]:
+        return aut.moves(b, instance.label(q))
 
     queue: deque[int] = deque()
     initial = [node(instance.initial, b) for b in step(aut.initial, instance.initial)]

@@ -12,10 +12,13 @@
   target visits them, so no answer changes, while the transient and the mat-vecs get shorter.
 * Corridor chains of what is left become single arcs (:mod:`milp_opacity.reduce.corridors`) where
   that makes rows cheaper; walks are expanded back through it.
+* The gcd ``g`` of the remaining arc and start weights is divided out (``Query.scale``): every walk
+  weight is a multiple of ``g``, so the system's rows ``s`` are the caller's weights ``g·s``.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -43,6 +46,7 @@ class Query:
     in_ptr: np.ndarray            # the in-arcs of system node v: in_arc[in_ptr[v]:in_ptr[v + 1]]
     in_arc: np.ndarray
     corridors: Corridors          # internal (pruned) nodes and arcs, and how system arcs expand into them
+    scale: int = 1                # every weight of the system (arcs, starts) is the caller's divided by this
 
 
 @dataclass
@@ -157,15 +161,31 @@ def _prune(n: int, arcs: Arcs, starts: dict[int, list[int]], caller: np.ndarray,
     cor = contract(k, src, dst, wt, fixed)
     to_sys = np.full(n, -1, dtype=np.int64)  # expanded node -> system node (-1: pruned or contracted)
     to_sys[keep] = cor.renumber[new[keep]]
+    used = [s for s, xs in starts.items() if any(keep[x] for x in xs)]
+    g = _common_divisor(cor.wt, used)
     injections: dict[int, list[int]] = {}
     where: dict[int, set[int]] = {}
     for s, xs in starts.items():
         for x in xs:
             if keep[x]:
-                injections.setdefault(s, []).append(int(to_sys[x]))
-                where.setdefault(int(to_sys[x]), set()).add(s)
-    system = System(cor.n, cor.src, cor.dst, cor.wt, {s: np.array(xs, dtype=np.int64) for s, xs in injections.items()})
+                injections.setdefault(s // g, []).append(int(to_sys[x]))
+                where.setdefault(int(to_sys[x]), set()).add(s // g)
+    system = System(cor.n, cor.src, cor.dst, cor.wt // g,
+                    {s: np.array(xs, dtype=np.int64) for s, xs in injections.items()})
     order = np.argsort(cor.dst, kind="stable")
     in_ptr = np.searchsorted(cor.dst[order], np.arange(cor.n + 1))
     return Query(system, caller[keep], tag, where,
-                 {v: [int(to_sys[x]) for x in xs if keep[x]] for v, xs in read.items()}, in_ptr, order, cor)
+                 {v: [int(to_sys[x]) for x in xs if keep[x]] for v, xs in read.items()}, in_ptr, order, cor, g)
+
+
+def _common_divisor(wt: np.ndarray, starts: list[int]) -> int:
+    """The gcd of every arc weight and start weight (1 if there is none): every walk weight is a multiple of it.
+
+    Dividing it out is exact (weights ``g·s`` of the system are the caller's; no other weight occurs) and
+    shortens the recurrence ``g`` times: a map stretched into corridors of ``k`` cells has station arcs
+    that are all multiples of ``k + 1``, and times in milliseconds are often multiples of 10 or 100.
+    """
+    g = int(np.gcd.reduce(wt)) if wt.size else 0
+    for s in starts:
+        g = math.gcd(g, int(s))
+    return max(1, g)

@@ -101,11 +101,12 @@ class WalkWeights:
         self._counts: Run | None = None
         self._cache: dict[int, UPSet] = {}
         self.targets = tuple(query.read)
+        self.scale = g = query.scale  # the system counts weight in units of g (every walk weight is a multiple)
         self.certified = result.certified
-        self.horizon = result.horizon
+        self.horizon = (result.horizon + 1) * g - 1  # rows 0..h cover every weight below (h + 1)·g
         self.stopped_by = result.stopped_by
-        self.period = result.period
-        self.threshold = None if result.start is None else max(0, result.start)
+        self.period = None if result.period is None else result.period * g
+        self.threshold = None if result.start is None else max(0, result.start) * g
 
     @property
     def exact_upto(self) -> int | None:
@@ -125,7 +126,7 @@ class WalkWeights:
         """The weights of walks from the sources to ``v`` (exact up to :attr:`exact_upto`)."""
         nodes = self._target(v)
         if v not in self._cache:
-            col = self._rows().column(nodes) > 0
+            col = _spread(self._rows().column(nodes) > 0, self.scale)
             if self.certified:
                 t0, q = self.threshold, self.period
                 assert t0 is not None and q is not None
@@ -149,9 +150,11 @@ class WalkWeights:
         """One walk of weight exactly ``w`` from a source to ``v`` (None if ``w`` is not a member)."""
         nodes = self._target(v)
         self._check_weight(w, self.horizon, self.certified)
-        rows = self._rows()
-        end = next((x for x in nodes if rows.value(x, w)), None)
-        return None if end is None else _backtrack(self._query, rows, end, int(w))
+        if w % self.scale:
+            return None
+        rows, s = self._rows(), int(w) // self.scale
+        end = next((x for x in nodes if rows.value(x, s)), None)
+        return None if end is None else _backtrack(self._query, rows, end, s)
 
     def walks(self, v: int, w: int, k: int = 2) -> list[Walk]:
         """Up to ``k`` distinct walks of weight exactly ``w`` from a source to ``v`` (distinct as (arc, weight)
@@ -162,12 +165,14 @@ class WalkWeights:
         """
         nodes = self._target(v)
         self._check_weight(w, self.horizon, self.certified)
-        rows = self._rows()
+        if w % self.scale:
+            return []
+        rows, w = self._rows(), int(w) // self.scale  # in the system's units from here on
         q, system = self._query, self._query.system
         out: list[Walk] = []
         for end in (x for x in nodes if rows.value(x, w)):
             # frames [node, remaining weight, next option]; option 0: the walk starts here; option i: in-arc i-1
-            stack: list[list[int]] = [[end, int(w), 0]]
+            stack: list[list[int]] = [[end, w, 0]]
             path: list[int] = []  # the internal arcs of the frames above the first, end first
             while stack and len(out) < k:
                 frame = stack[-1]
@@ -209,9 +214,11 @@ class WalkWeights:
         """
         nodes = self._target(v)
         if self._counts is None:
-            self._counts = run(self._query.system, 2, self._limit, self._max_bytes)
-        self._check_weight(w, self._counts.horizon, self._counts.certified)
-        return min(2, sum(self._counts.value(x, int(w)) for x in nodes))
+            self._counts = run(self._query.system, 2, self._limit // self.scale, self._max_bytes)
+        self._check_weight(w, (self._counts.horizon + 1) * self.scale - 1, self._counts.certified)
+        if w % self.scale:
+            return 0
+        return min(2, sum(self._counts.value(x, int(w) // self.scale) for x in nodes))
 
     def count_at_least_two(self, v: int, w: int) -> bool:
         """Do at least two distinct walks of weight ``w`` reach ``v``?"""
@@ -244,7 +251,8 @@ def _backtrack(q: Query, rows: Run, node: int, s: int) -> Walk:
 
 def _to_caller(q: Query, nodes: list[int], arcs: list[int], offset: int) -> Walk:
     """Expand contracted corridors, then drop gadget nodes (summing their arcs into one caller arc) and the
-    super source's offset part."""
+    super source's offset part.  ``offset`` is in the system's units; the corridors keep the caller's weights."""
+    offset *= q.scale
     cor = q.corridors
     base = cor.expand(arcs)
     wt = cor.base_wt[base]
@@ -311,7 +319,16 @@ def walk_weights(graph: WeightedDigraph, sources: Mapping[int, UPSet | int], *, 
     offsets = {x: _offsets(o, x) for x, o in zip(_node_list(graph, sources, "sources"), sources.values())}
     tgts = list(range(graph.n)) if targets is None else list(dict.fromkeys(_node_list(graph, targets, "targets")))
     query = compile_query(graph, offsets, tgts, _passes(graph.n, node_filter), min_arcs)
-    return WalkWeights(query, run(query.system, 1, int(limit), max_bytes), int(limit), max_bytes)
+    return WalkWeights(query, run(query.system, 1, int(limit) // query.scale, max_bytes), int(limit), max_bytes)
+
+
+def _spread(col: np.ndarray, g: int) -> np.ndarray:
+    """Row ``s`` of the system is weight ``g·s``: the caller's indicator over weights ``0 … g·len - 1``."""
+    if g == 1:
+        return col
+    out = np.zeros(col.size * g, dtype=bool)
+    out[::g] = col
+    return out
 
 
 MAX_LIMIT = 1 << 24

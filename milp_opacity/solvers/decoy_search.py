@@ -136,12 +136,13 @@ class _Observations:
         self.bit = {a: 1 << i for i, a in enumerate(sorted(observed))}
         full = (1 << len(self.bit)) - 1
         self.need: dict[int, int] = {}
-        for (v, shown) in prefix_table(prod).cost:
-            if free:
-                self.need[v] = 1
-            elif shown <= observed:
-                t = full & ~sum(self.bit[a] for a in shown)
-                self.need[v] = self.need.get(v, 0) | (1 << t)
+        if free:  # any prefix will do: the table's entries are the reachable nodes (no Dijkstra over shown sets)
+            self.need = dict.fromkeys(sorted(prod.reachable), 1)
+        else:
+            for (v, shown) in prefix_table(prod).cost:
+                if shown <= observed:
+                    t = full & ~sum(self.bit[a] for a in shown)
+                    self.need[v] = self.need.get(v, 0) | (1 << t)
         self.ts_need: dict[str, int] = {}
         for v, opts in self.need.items():
             q = prod.ts_state(v)

@@ -43,7 +43,7 @@ from milp_opacity.product.product import build_product
 from milp_opacity.reduce.letter_history import HistoryLift, lift_history, project
 from milp_opacity.reduce.letter_sync import SyncRefutation, refute_level
 from milp_opacity.runs.lasso import Lasso
-from milp_opacity.runs.semantics import observed_word
+from milp_opacity.runs.semantics import observation, observed_word
 from milp_opacity.solvers.backends import make_solver
 from milp_opacity.solvers.decoy_search import BitsetTooLarge, single_visit_decoy
 from milp_opacity.solvers.milp_oracle import decoy_at_period
@@ -140,10 +140,10 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     out = SetRelaxation()
     budget = stage_budget(instance.num_states, time_limit)
     kw = dict(solver=solver, threads=threads, verbose=verbose, max_iterations=max_iterations,
-              decode_budget=decode_budget)
+              decode_budget=decode_budget, time_limit=time_limit, t_all=t0)
     done = _stage(instance, out, None, budget, t0, **kw)
     out.stats.update(out.stats.pop("stage", {}))
-    if not done and out.seed is not None:  # cheap, and settles what the lift cannot (the case study: J = 8)
+    if not done and out.seed is not None and not _synced(out):  # cheap; settles what the lift cannot (case study)
         done = _letter_sync(instance, out, solver, time_limit, t0)
     if not done and out.stats.get("set_status") == Status.OPTIMAL.value:
         used = time.perf_counter() - t0
@@ -157,7 +157,7 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
             out.stats["bigrams"] = out.stats.pop("stage", {})
             if out.result is None and "outcome" in out.stats["bigrams"]:
                 out.stats["outcome"] = out.stats["bigrams"]["outcome"]
-    if out.result is None and out.seed is not None and out.stats.get("letter_sync", {}).get("seed") != _key(out.seed):
+    if out.result is None and out.seed is not None and not _synced(out):
         _letter_sync(instance, out, solver, time_limit, t0)  # the lift found a better seed
     if out.own_decoy is not None:
         out.stats["own_decoy"] = {"J_rho": out.own_decoy.J_rho, "period": out.own_decoy.period}
@@ -170,9 +170,14 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     return out
 
 
+def _synced(out: SetRelaxation) -> bool:
+    """Has the letter-synchronised check already run for the current seed?"""
+    return out.seed is not None and out.stats.get("letter_sync", {}).get("seed") == _key(out.seed)
+
+
 def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, budget: float, t0: float, *,
            solver: str, threads: int | None, verbose: bool, max_iterations: int,
-           decode_budget: int) -> bool:
+           decode_budget: int, time_limit: float | None, t_all: float) -> bool:
     """One relaxation (the ``set`` model, or its bigram lift) on the station engine; True if it settled the answer.
 
     Writes its facts into ``out``: a global result, a higher floor, a better own-decoy run; its
@@ -221,7 +226,7 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         out.result = res
         stats.update(outcome=f"infeasible for every period ({model})", time=round(time.perf_counter() - t0, 3))
         return True
-    ctx = _StageContext(instance, out, model, lift, back, solver, threads, budget, t0, stats)
+    ctx = _StageContext(instance, out, model, lift, back, solver, threads, budget, t0, stats, time_limit, t_all)
     if r.status is Status.OPTIMAL and r.plan is not None:
         if _from_optimum(ctx, r):
             return True
@@ -245,6 +250,8 @@ class _StageContext:
     budget: float
     t0: float
     stats: dict[str, Any]
+    time_limit: float | None  # the whole solve's, and when the relaxation started (the letter-sync check's budget)
+    t_all: float
 
     def word_decoy(self, r: Result) -> Plan | None:
         """The relaxation's plan, projected: sequence-opaque if its rho has a decoy showing its word, else None."""
@@ -267,6 +274,14 @@ def _from_optimum(ctx: _StageContext, r: Result) -> bool:
     if best is not None and (best.J_rho, best.period) == (r.plan.J_rho, r.plan.period):
         plan: Plan | None = best  # a run that is its own decoy with the relaxation's optimum key
     else:
+        if out.seed is not None and out.seed.J_rho > r.plan.J_rho and not _synced(out):
+            # the letter-synchronised check first: linear where it applies, and if it refutes every J_rho below
+            # the seed's, the relaxation's rho (lighter) cannot have a decoy with its word: no search for one
+            if _letter_sync(ctx.instance, out, ctx.solver, ctx.time_limit, ctx.t_all):
+                return True
+            if (out.floor or 0) > r.plan.J_rho:
+                ctx.stats["outcome"] = out.stats["outcome"]
+                return False
         plan = ctx.word_decoy(r)
     if plan is None:
         ctx.stats["outcome"] = (f"global lower bound J_rho ≥ {out.floor} ({model} optimum; no decoy showing its "
@@ -439,6 +454,12 @@ def _best_own_decoy(inst: Instance, own: list[tuple[Lasso, str | None]]) -> Plan
 
 
 def _certified(inst: Instance, rho: Lasso, xi: Lasso, gamma: str) -> Plan | None:
+    """The plan ``(rho, xi, gamma)`` if the certificate checker passes it, else None.
+
+    Two runs the intruder tells apart fail before any plan is built (one pass over each loop instead of
+    the checker's dozen: a relaxation's decoy usually shows another word, and map-sized loops are long)."""
+    if xi != rho and observation(inst, rho) != observation(inst, xi):
+        return None
     p = build_plan(inst, rho, xi, gamma)
     return p if certify(inst, p).ok else None
 

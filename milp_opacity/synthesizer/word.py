@@ -296,15 +296,20 @@ def word_product(base: Product, tracker: Tracker) -> WordProduct:
             queue.append(k)
         return k
 
+    moves: dict[tuple[Hashable, frozenset[str]], list[Hashable]] = {}  # trackers are functions of (state, letter)
+
+    def step(t: Hashable, letter: frozenset[str]) -> list[Hashable]:
+        got = moves.get((t, letter))
+        if got is None:
+            got = moves[(t, letter)] = tracker.step(t, letter)
+        return got
+
     initial = [node(v, t) for v in base.initial for t in tracker.start(obs[v])]
+    base_succ = base.succ
     while queue:
         k = queue.popleft()
         v, t = pairs[k]
-        out = []
-        for u in base.succ[v]:
-            for t2 in tracker.step(t, obs[u]):
-                out.append(node(u, t2))
-        succ[k] = out
+        succ[k] = [node(u, t2) for u in base_succ[v] for t2 in step(t, obs[u])]
     nodes = [(base.ts_state(v), k) for k, (v, _) in enumerate(pairs)]
     accepting = frozenset(k for k, (v, t) in enumerate(pairs) if v in base.accepting and tracker.periodic(t))
     return WordProduct(inst, base.automaton, nodes, {n: k for k, n in enumerate(nodes)}, sorted(set(initial)), succ,

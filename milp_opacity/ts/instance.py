@@ -26,6 +26,8 @@ from milp_opacity.errors import FormulaError, InstanceError
 OBSERVATION_MODELS = ("set", "sequence")
 _MISSION_FIELDS = frozenset({"observation", "formula", "optimize", "decoys"})
 """Fields :meth:`Instance.with_options` may change without validating the states and edges again."""
+_MAP_CACHES = frozenset({"succ", "observed"})
+"""Cache entries that depend on the map and ``observable`` only: :meth:`Instance.with_options` keeps them."""
 
 
 def _short(value: Any) -> str:
@@ -331,7 +333,14 @@ class Instance:
 
     def observed(self, q: str) -> frozenset[str]:
         """``L(q) ∩ Π_o``: what the intruder sees at q."""
-        return self.states[q] & self.observable  # type: ignore[operator,index]
+        lab = self.states[q]  # type: ignore[index]
+        memo = self._cache.get("observed")
+        if memo is None:  # per label: a map's labels repeat, and products ask once per node
+            memo = self._cache["observed"] = {}
+        got = memo.get(lab)
+        if got is None:
+            got = memo[lab] = lab & self.observable  # type: ignore[operator]
+        return got  # type: ignore[no-any-return]
 
     def _hoa_part(self) -> str:
         if self.mission_hoa is None:
@@ -455,7 +464,7 @@ class Instance:
         and their edges took seconds each time."""
         if changes and changes.keys() <= _MISSION_FIELDS:
             new = copy.copy(self)
-            new._cache = {}
+            new._cache = {k: v for k, v in self._cache.items() if k in _MAP_CACHES}  # the map's, not the mission's
             for key, value in changes.items():
                 setattr(new, key, value)
             new._check_mission()
