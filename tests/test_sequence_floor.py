@@ -281,3 +281,17 @@ def test_a_relaxation_plan_without_a_proof_still_seeds_the_lazy_engine(monkeypat
     assert r.stats["seed"]["from"] == "the set model's plan, with a decoy showing its word"
     assert (r.plan.J_rho, r.plan.period) == (proven.plan.J_rho, proven.plan.period)
     assert mo.certify(inst, r.plan).ok
+
+
+@pytest.mark.parametrize("k", [0, 16, 300])
+def test_a_refutation_below_the_seed_skips_the_word_decoy_search(k: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``case_chain_seq``: the set optimum (J = 4(k+1)) has no decoy showing its word, the own-decoy seed
+    (J = P = 8(k+1)) is optimal, and the letter-synchronised refutation, tried first, says so: the search for a
+    decoy with the set optimum's word (a whole word product) is never started (docs/formulation.md step 0 (g))."""
+    def no_search(*args: object, **kw: object) -> None:
+        raise AssertionError("the word-decoy search ran although a refutation below the seed settles the answer")
+
+    monkeypatch.setattr(sequence_floor, "_sequence_opaque", no_search)
+    r = mo.solve(family("case_chain_seq", k, 0), time_limit=60, price_of_opacity=False)
+    assert r.status is mo.Status.OPTIMAL and not r.bounds and r.objective == r.plan.period == 8 * (k + 1)
+    assert r.stats["set_relaxation"]["letter_sync"]["refuted"]

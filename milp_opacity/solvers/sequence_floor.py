@@ -280,7 +280,7 @@ def _from_optimum(ctx: _StageContext, r: Result) -> bool:
             if _letter_sync(ctx.instance, out, ctx.solver, ctx.time_limit, ctx.t_all):
                 return True
             if (out.floor or 0) > r.plan.J_rho:
-                ctx.stats["outcome"] = out.stats["outcome"]
+                ctx.stats["outcome"] = out.stats.get("outcome", f"global lower bound J_rho ≥ {out.floor}")
                 return False
         plan = ctx.word_decoy(r)
     if plan is None:
