@@ -600,3 +600,17 @@ def test_an_uncertified_scaled_answer_is_exact_up_to_its_horizon() -> None:
     assert ww.walk(1, 1_955) is None and ww.walk_count(1, 1_870) == 1
     with pytest.raises(ReductionError):
         ww.walk(1, 2_010)
+
+
+def test_a_huge_common_factor_is_refused_before_anything_huge_is_allocated() -> None:
+    """Weights of 10⁹: the system has a handful of rows, but a weight set reaching 10⁹ would need 10⁹ bits: the
+    same refusal as before (:class:`PeriodSetTooLarge`), raised before the caller's indicator is built; walks
+    and counts, which need no set, still answer."""
+    g = WeightedDigraph(3, [(0, 1, 10**9), (1, 0, 2 * 10**9), (0, 2, 3 * 10**9)])
+    ww = walk_weights(g, {0: 0}, limit=2**40)
+    assert ww.scale == 10**9 and ww.certified and ww.period == 3 * 10**9
+    with pytest.raises(PeriodSetTooLarge):
+        ww.weights(1)
+    walk = ww.walk(1, 4 * 10**9)
+    assert walk is not None and walk.weight == 4 * 10**9 and walk.nodes == (0, 1, 0, 1)
+    assert ww.walk(1, 4 * 10**9 + 1) is None and ww.walk_count(2, 3 * 10**9) == 1

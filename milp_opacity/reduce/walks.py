@@ -45,10 +45,10 @@ from typing import Any
 import numpy as np
 
 from milp_opacity import limits
-from milp_opacity.errors import ReductionError
+from milp_opacity.errors import PeriodSetTooLarge, ReductionError
 from milp_opacity.reduce.bitsets import from_array
 from milp_opacity.reduce.digraph import WeightedDigraph
-from milp_opacity.reduce.periods import UPSet
+from milp_opacity.reduce.periods import MAX_BITS, UPSet
 from milp_opacity.reduce.query import Query, compile_query
 from milp_opacity.reduce.recurrence import Run, run
 
@@ -126,14 +126,19 @@ class WalkWeights:
         """The weights of walks from the sources to ``v`` (exact up to :attr:`exact_upto`)."""
         nodes = self._target(v)
         if v not in self._cache:
-            col = _spread(self._rows().column(nodes) > 0, self.scale)
+            col, g = self._rows().column(nodes) > 0, self.scale  # rows in units of g
             if self.certified:
                 t0, q = self.threshold, self.period
                 assert t0 is not None and q is not None
-                head, tail = from_array(col[:t0]), from_array(col[t0: t0 + q])
+                _refuse_above_cap(max(t0, q))  # before spreading: a set UPSet would refuse anyway
+                head = from_array(_spread(col[: t0 // g], g))
+                tail = from_array(_spread(col[t0 // g: (t0 + q) // g], g))
                 self._cache[v] = UPSet.from_periodic(head, t0, q, tail)
             else:
-                self._cache[v] = UPSet.finite(from_array(col))
+                members = np.flatnonzero(col)
+                top = int(members[-1]) if members.size else -1
+                _refuse_above_cap(max(0, top) * g)
+                self._cache[v] = UPSet.finite(from_array(_spread(col[: top + 1], g)))
         return self._cache[v]
 
     def __getitem__(self, v: int) -> TargetWeights:
@@ -323,12 +328,21 @@ def walk_weights(graph: WeightedDigraph, sources: Mapping[int, UPSet | int], *, 
 
 
 def _spread(col: np.ndarray, g: int) -> np.ndarray:
-    """Row ``s`` of the system is weight ``g·s``: the caller's indicator over weights ``0 … g·len - 1``."""
-    if g == 1:
+    """Row ``s`` of the system is weight ``g·s``: the caller's indicator over weights ``0 … g·(len - 1)``."""
+    if g == 1 or col.size == 0:
         return col
-    out = np.zeros(col.size * g, dtype=bool)
+    out = np.zeros((col.size - 1) * g + 1, dtype=bool)
     out[::g] = col
     return out
+
+
+def _refuse_above_cap(weight: int) -> None:
+    """:class:`PeriodSetTooLarge` where a weight set would need more than ``MAX_BITS`` bits (as :class:`UPSet`
+    refuses it), checked before the caller's indicator is allocated: in units of a large factor a short run
+    can stand for weights in the billions."""
+    if weight > MAX_BITS:
+        raise PeriodSetTooLarge(f"a weight set would need {weight} bits, above the cap {MAX_BITS}; shrink the "
+                                "instance's weights or its bounds")
 
 
 MAX_LIMIT = 1 << 24
