@@ -58,14 +58,9 @@ class LoopGraph:
         return len(self.edges)
 
 
-def _loop_components(prod: Product) -> dict[int, int]:
-    """Product node -> id of its SCC, for SCCs that contain a cycle and an accepting node."""
-    return prod.loop_components
-
-
 def plain_loop_graph(prod: Product) -> LoopGraph:
     """The product restricted to accepting SCCs (no clock): loops of runs whose gaps need not be exact."""
-    comp_of = _loop_components(prod)
+    comp_of = prod.loop_components
     keep = sorted(comp_of)
     idx = {v: i for i, v in enumerate(keep)}
     edges, ws, gaps = [], [], []
@@ -85,7 +80,7 @@ def lifted_loop_graph(prod: Product, clock_bound: int, ap: str | None = None, *,
     ``max_edges``: stop (:class:`~milp_opacity.limits.TimeLimitReached`) once the lift passes twice this many edges
     before pruning, the most a model built from it could afford (:func:`build_budget.affordable_edges`): on road
     maps a lift of millions of edges took 20 s to reach a model that would then be refused."""
-    comp_of = _loop_components(prod)
+    comp_of = prod.loop_components
     pi = prod.instance.optimize if ap is None else ap
     is_pi = {v: pi in prod.label(v) for v in comp_of}
     # distance (within the component) from each node to the nearest π-node: prunes dead clocks

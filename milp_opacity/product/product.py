@@ -90,19 +90,10 @@ class Product:
         Where every accepting loop lives.  Computed with scipy on :attr:`adjacency` (a networkx graph of a
         map-sized product took seconds to build); ids only tell components apart.  Nodes in increasing order.
         """
-        n = len(self.nodes)
-        if n == 0:
-            return {}
-        adj = self.adjacency
-        ncomp, labels = connected_components(adj, directed=True, connection="strong")
-        size = np.bincount(labels, minlength=ncomp)
-        rows = np.repeat(np.arange(n), np.diff(adj.indptr))
-        cyclic = size >= 2
-        cyclic[labels[rows[adj.indices == rows]]] = True  # a self-loop is a cycle
-        accepting = np.zeros(ncomp, dtype=bool)
-        if self.accepting:
-            accepting[labels[np.fromiter(self.accepting, dtype=np.int64)]] = True
-        keep = np.flatnonzero((cyclic & accepting)[labels])
+        accepting = np.zeros(len(self.nodes), dtype=bool)
+        accepting[list(self.accepting)] = True
+        labels = accepting_cycle_components(self.adjacency, accepting)
+        keep = np.flatnonzero(labels >= 0)
         return dict(zip(keep.tolist(), labels[keep].tolist()))
 
     @cached_property
@@ -146,6 +137,21 @@ class Product:
             lines.append(f'  n{u} -> n{v} [label="{self.weight(u, v)}"];')
         lines.append("}")
         return "\n".join(lines)
+
+
+def accepting_cycle_components(adj: csr_matrix, accepting: np.ndarray) -> np.ndarray:
+    """Per node of the digraph ``adj``: its strongly connected component's id if that component holds a cycle
+    (two nodes or more, or a self-loop) and an ``accepting`` node, else -1 (scipy; linear in the graph)."""
+    n = adj.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    ncomp, labels = connected_components(adj, directed=True, connection="strong")
+    rows = np.repeat(np.arange(n), np.diff(adj.indptr))
+    cyclic = np.bincount(labels, minlength=ncomp) >= 2
+    cyclic[labels[rows[adj.indices == rows]]] = True  # a self-loop is a cycle
+    hit = np.zeros(ncomp, dtype=bool)
+    hit[labels[accepting]] = True
+    return np.where((cyclic & hit)[labels], labels, -1)
 
 
 def build_product(instance: Instance, formula: str) -> Product:

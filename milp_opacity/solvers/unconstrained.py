@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.sparse.csgraph import breadth_first_order
 
 from milp_opacity.buchi.translate import Buchi
-from milp_opacity.product.product import Product, build_product
+from milp_opacity.product.product import Product, accepting_cycle_components, build_product
 from milp_opacity.runs.lasso import Lasso, canonical, least_rotation, primitive_root_length
 from milp_opacity.runs.semantics import period
 from milp_opacity.solvers.options import VERBOSE, declare_options
@@ -176,15 +176,9 @@ def _good_phases(aut: Buchi, instance: Instance, z: list[str]) -> np.ndarray:
     n = nb * m
     a, b_ = np.array(src, dtype=np.int64), np.array(dst, dtype=np.int64)
     g = sp.csr_matrix((np.ones(a.size, dtype=np.int8), (a, b_)), shape=(n, n))
-    _, comp = connected_components(g, directed=True, connection="strong")
-    size = np.bincount(comp, minlength=n)
-    nontrivial = size[comp] > 1
-    nontrivial[a[a == b_]] = True
     acc = np.zeros(n, dtype=bool)
     acc[[j * nb + b for j in range(m) for b in aut.accepting]] = True
-    hit = np.zeros(comp.max() + 1 if n else 0, dtype=bool)
-    hit[comp[nontrivial & acc]] = True
-    seeds = np.flatnonzero(hit[comp] & nontrivial)
+    seeds = np.flatnonzero(accepting_cycle_components(g, acc) >= 0)
     if not seeds.size:
         return seeds
     # everything that reaches a seed is good: one backward search from a virtual root pointing at the seeds
