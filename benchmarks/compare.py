@@ -1,4 +1,4 @@
-"""Issue 16's comparison tables for the report: a new default vs the current formulation, vs ``unconstrained``.
+"""The maps suite's comparison tables for the report: a new default vs the current formulation, vs ``unconstrained``.
 
 Series are labels (:func:`benchmarks.suites.series_label`), so the tables
 follow whatever option tuple the suite gives each formulation
@@ -53,7 +53,7 @@ def peak_memory(runs: list[Run]) -> dict[tuple[str, int], dict[str, float]]:
 
 def comparison_sections(runs: list[Run], new: str = NEW_DEFAULT_SERIES, current: str = CURRENT_SERIES,
                         floor: str = UNCONSTRAINED_SERIES) -> list[str]:
-    """Issue 16's tables: ``new`` vs ``current`` formulation and vs ``floor`` (opacity's extra time), peak memory.
+    """The maps suite's tables: ``new`` vs ``current`` formulation and vs ``floor`` (opacity's extra time), peak memory.
 
     Series are labels (:func:`benchmarks.suites.series_label`), so the tables
     follow whatever option tuple the suite gives each formulation.

@@ -1,4 +1,4 @@
-"""Issue 13's target under one reading for every family: the reference given the least bounds that contain the optimum.
+"""The sequence suite's target under one reading for every family: the reference given the least bounds that contain the optimum.
 
     python -m benchmarks.fitted_reference [--families grid_seq,road_seq,...] [--sizes 4,6,8]
                                           [--from benchmarks/results/sequence.csv] [--time-limit 60]

@@ -173,7 +173,7 @@ def largest_solved(runs: list[Run]) -> list[dict[str, Any]]:
 
 
 def target_table(runs: list[Run], milp: str = "milp (highs)") -> list[dict[str, Any]]:
-    """Issue 4's measure, per family and seed: TS states of the largest instance each side solves, and their ratio.
+    """The scaling suite's measure, per family and seed: TS states of the largest instance each side solves, and their ratio.
 
     ``*_censored`` marks a side that solved every size it tried (its reach is a lower bound).
     """
@@ -459,7 +459,7 @@ def render(runs: list[Run], out_dir: Path, plots: bool = True, new: str = NEW_DE
               _fmt(d["max_solved_time"])] for d in largest]) + "\n")
         tgt = target_table(rs)
         if tgt:
-            parts.append("### MILP vs enumeration: size reach (issue 4's target is a ratio ≥ 10)\n")
+            parts.append("### MILP vs enumeration: size reach (the target is a ratio ≥ 10)\n")
             parts.append("TS states of the largest instance each method solves within the limit, per family and "
                          "seed. A `+` marks a method that solved every size tried (its reach is a lower bound).\n")
             parts.append(_table(

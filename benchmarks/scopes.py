@@ -1,4 +1,4 @@
-"""Issue 15's measure: how many answers hold for every period, before (lazy) and after (stations).
+"""The global-answers measure: how many answers hold for every period, before (lazy) and after (stations).
 
 For seeded random instances (``random_instance``, 4–6 states, and ``random_cycle_instance``,
 long optimal periods) it solves each with ``milp`` formulation ``lazy`` (its default period

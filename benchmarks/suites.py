@@ -87,7 +87,7 @@ METHOD_OPTIONS: dict[str, tuple[tuple[str, Any], ...]] = {
 }
 
 CURRENT_FORMULATION: tuple[tuple[str, Any], ...] = _opts(formulation="lazy")
-"""The MILP options of "the current formulation" that the maps suite compares the default against (issue 16).
+"""The MILP options of "the current formulation" that the maps suite compares the default against.
 
 The only place to change when the default changes: ``milp`` with no options
 is "the new default", ``milp`` with these options is "the current one".
@@ -190,7 +190,7 @@ MAPS_ROAD_FAMILIES: tuple[str, ...] = ("roadmap_far", "roadmap_random")
 
 
 def _maps(tl: float) -> list[Task]:
-    """Issue 16's sweep: every map × {new default, current formulation, unconstrained}.
+    """The maps sweep: every map × {new default, current formulation, unconstrained}.
 
     The current formulation's groups close after two failed sizes (it is the
     baseline, known to fail early: its skipped rows say so); the default runs
@@ -214,7 +214,7 @@ once at every size (no chain loop has 8 states), which says nothing about the in
 
 
 def _sequence(tl: float) -> list[Task]:
-    """Issue 13's sweep: the scaling families in the sequence model, milp vs the bounded reference.
+    """The sequence sweep: the scaling families in the sequence model, milp vs the bounded reference.
 
     ``case_chain_seq`` also runs the reference with room for its known optimum's loop (:data:`FIT`).  The MILP runs
     every size: its global proofs come where a relaxation's optimum has a sequence-opaque plan, which a smaller size
@@ -236,8 +236,8 @@ SUITES: dict[str, Suite] = {
     "solvers": Suite("solvers", "milp with every installed free backend (highs/cbc/glpk/scip) on the same instances",
                      60.0, _solvers),
     "maps": Suite("maps", "grid maps 10..50 (4/6 stations, 4 placements) and road maps 250..1000, 3 seeds: "
-                  "milp default vs current formulation vs unconstrained (issue 16)", 60.0, _maps),
-    "sequence": Suite("sequence", "the scaling families in the sequence model, milp vs reference (issue 13)",
+                  "milp default vs current formulation vs unconstrained", 60.0, _maps),
+    "sequence": Suite("sequence", "the scaling families in the sequence model, milp vs reference",
                       60.0, _sequence),
 }
 

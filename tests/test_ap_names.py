@@ -1,4 +1,4 @@
-"""Proposition names that Spot would read as operators (issue 12, wrong answer 1).
+"""Proposition names that Spot would read as operators (once a wrong answer).
 
 ``Fuel`` is ``F uel`` to Spot, ``Xcharge`` is ``X charge``, ``false`` is the constant:
 before the fix every method answered ``infeasible`` on the renamed case study and

@@ -1,4 +1,4 @@
-"""Every termination of every backend, and one SIGINT path (issue 12, solver edge cases)."""
+"""Every termination of every backend, and one SIGINT path (solver edge cases)."""
 
 from __future__ import annotations
 

@@ -234,7 +234,7 @@ def test_api_instance_constructor_rejects_bad_values() -> None:
 
 
 # ---------------------------------------------------------------------------
-# issue 12: data errors at the API boundary, hostile files, plan files, option values
+# data errors at the API boundary, hostile files, plan files, option values
 
 
 def _base() -> dict[str, Any]:

@@ -181,7 +181,7 @@ def test_model_pieces_script_prints_and_writes(tmp_path: Path, capsys: pytest.Ca
 
 
 # ---------------------------------------------------------------------------------------------
-# issue 16: the maps suite, series labels, peak memory, the comparison tables
+# the maps suite: series labels, peak memory, the comparison tables
 # ---------------------------------------------------------------------------------------------
 def test_maps_suite_composition() -> None:
     tasks = get_suite("maps").tasks()
@@ -312,7 +312,7 @@ def test_independent_maps_are_valid_instances_and_their_answers_certify(kind: st
 
 
 def test_fitted_reference_finds_the_global_optimum_inside_its_bounds(tmp_path) -> None:
-    """The fitted reading of issue 13's target: the reference, bounded by the MILP's optimal plan, finds that plan's J."""
+    """The fitted reading of the sequence suite's target: the reference, bounded by the MILP's optimal plan, finds that plan's J."""
     from benchmarks import fitted_reference as fr
 
     row = fr.fitted_row("case_copies_seq", 1, 30.0)  # the case study in the sequence model: J = P = 8

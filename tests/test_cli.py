@@ -183,7 +183,7 @@ def test_argparse_usage_errors(args: list[str], capsys: pytest.CaptureFixture[st
         main(args)
     assert info.value.code == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1, err  # one line, as every other error (issue 12)
+    assert len(err.strip().splitlines()) == 1, err  # one line, as every other error
     assert err.startswith("milp-opacity: error: ") and "--help" in err and "Traceback" not in err
 
 

@@ -173,7 +173,7 @@ def test_sequence_versions_are_the_same_members(name: str) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# map families (issue 16)
+# map families
 # ---------------------------------------------------------------------------------------------
 def _stations(inst: mo.Instance) -> dict[str, list[str]]:
     """kind -> station states."""

@@ -104,7 +104,7 @@ def test_generated_instances_are_solvable_objects() -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# small maps for differential tests (issue 16)
+# small maps for differential tests
 # ---------------------------------------------------------------------------------------------
 MAP_SEEDS = range(120)
 

@@ -1,4 +1,4 @@
-"""Answers that claim to hold for every period, checked by brute force (issue: global answers).
+"""Answers that claim to hold for every period, checked by brute force.
 
 On instances built to have long optimal periods (stars and rings whose cycle weights have a large lcm,
 loops with dead-end spurs; ``random_cycle_instance``), every answer the default engine marks global is

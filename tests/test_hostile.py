@@ -1,4 +1,4 @@
-"""Hostile and careless input, fuzzed with fixed seeds (issue 12).
+"""Hostile and careless input, fuzzed with fixed seeds.
 
 Instance files, plan files, option values and Python API calls are generated here
 and run in a separate worker process under a memory cap (``RLIMIT_AS``) with a

@@ -1,4 +1,4 @@
-"""Time limits in every phase, budgets, weight scaling and bitset guards (issue 12, resource cliffs)."""
+"""Time limits in every phase, budgets, weight scaling and bitset guards (resource cliffs)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Running out of a budget, an iteration cap or time is never ``infeasible`` (issue 12, wrong answer 2).
+"""Running out of a budget, an iteration cap or time is never ``infeasible`` (once a wrong answer).
 
 Before the fix, ``decode_budget`` exhaustion cut supports without proof and an
 empty master was then reported as ``infeasible`` (exit 0) on instances whose

@@ -9,7 +9,7 @@ monotonically with ``size``, so a sweep over sizes measures scaling and
 nothing else.
 
 The map families (``gridmap*``, ``roadmap*``: grid worlds and road networks
-with thousands of unlabelled cells and 4 or 6 stations, issue 16) live in
+with thousands of unlabelled cells and 4 or 6 stations) live in
 :mod:`milp_opacity.ts.map_families` and are registered here.
 
 The grid and road families tell the paper's story: a robot that must keep
@@ -314,7 +314,7 @@ FAMILIES: dict[str, Family] = {
                           lambda k: {"J_star": 4, "J_rho": 4, "period": 8}),
     "random": Family("random", random_ts, "number of states"),
 }
-# Issue 13's benchmark: the scaling families in the sequence model (same TS, labels and mission per member; the
+# The sequence suite: the scaling families in the sequence model (same TS, labels and mission per member; the
 # set-model closed forms do not carry over).  case_chain's does, scaled from the case study's sequence answer
 # (J = P = 8, loop q0 q1 q0 q2 q3: runs map one to one, costs times k + 1, words unchanged), proven for every
 # period by the letter-synchronised pairs (docs/formulation.md step 0 (g)).
@@ -324,7 +324,7 @@ for _base in ("grid", "road", "case_chain", "case_copies"):
 FAMILIES["case_chain_seq"] = Family(
     "case_chain_seq", _sequence(case_chain), FAMILIES["case_chain"].size_meaning + ", sequence observation model",
     lambda k: {"J_star": 4 * (k + 1), "J_rho": 8 * (k + 1), "period": 8 * (k + 1), "loop_states": 5 * (k + 1)})
-# Issue 16's maps (ts/map_families.py): one name per preset, so that a benchmark row's family says what it is.
+# The maps suite's maps (ts/map_families.py): one name per preset, so that a benchmark row's family says what it is.
 FAMILIES["gridmap"] = Family("gridmap", grid_map, "side n of the n×n grid map (keyword options: placement, "
                              "stations, obstacles, weights, formula, observation)")
 FAMILIES["roadmap"] = Family("roadmap", road_map, "junctions of the road map (keyword options: placement, "

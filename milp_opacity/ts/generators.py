@@ -175,7 +175,7 @@ def grid_instance(
 
 
 # ---------------------------------------------------------------------------------------------
-# small maps for differential tests (issue 16): many unlabelled states, a few stations
+# small maps for differential tests: many unlabelled states, a few stations
 # ---------------------------------------------------------------------------------------------
 MAP_MISSION_TEMPLATES: tuple[str, ...] = (
     "true",

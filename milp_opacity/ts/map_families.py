@@ -1,4 +1,4 @@
-"""Map families (issue 16): grid worlds and road networks where a handful of stations carry every proposition.
+"""Map families: grid worlds and road networks where a handful of stations carry every proposition.
 
 Real maps are large and almost entirely unlabelled: thousands of cells or
 junctions, four to six of which are stations.  These generators make such
