@@ -1,6 +1,11 @@
-"""``method="milp"``: the main engine (docs/formulation.md).
+"""``method="milp"``: the main engine (docs/formulation.md indexes its pages).
 
-Default (``formulation="lazy"``): a master MILP over the plan rho alone (clock-lifted
+The default formulation is ``"stations"`` (solvers/stations.py, docs/stations.md): the
+station engine for the ``set`` model; ``sequence`` instances go through the set relaxation
+(step 0, docs/engines/sequence_relaxations.md) and then the lazy engine below.  This module
+dispatches and holds the lifted engines.
+
+``formulation="lazy"`` (docs/engines/lazy.md): a master MILP over the plan rho alone (clock-lifted
 loop, so ``J_rho`` is linear; prefix; observed set ``E``; period ``P``) proposes the
 lexicographically best rho; rho's support is decoded by a circuit search; a decoy
 *oracle* then decides exactly whether any decoy xi has rho's ``(E, P)`` (a path floor
