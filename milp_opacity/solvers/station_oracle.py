@@ -81,7 +81,14 @@ class ExactFallback:
     @property
     def stats(self) -> dict[str, Any]:
         st = self._parts.get("st")
-        return {} if st is None else {"calls": st.oracle_calls, "iterations": st.iterations, "time": st.oracle_time}
+        return {} if st is None else {"calls": st.oracle_calls, "iterations": st.iterations, "time": st.oracle_time,
+                                      "solve_time": st.solve_time}
+
+    @property
+    def solve_time(self) -> float:
+        """Seconds spent in the MILP backend by the exact decoy model."""
+        st = self._parts.get("st")
+        return 0.0 if st is None else float(st.solve_time)
 
 
 @dataclass

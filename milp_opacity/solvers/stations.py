@@ -35,7 +35,7 @@ from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Result, Status, Termination
 from milp_opacity.solvers.station_levels import Level, lexicographic_search, more_beyond, scan_periods
-from milp_opacity.solvers.station_milp import final_level_by_milp
+from milp_opacity.solvers.station_milp import LevelMilp, final_level_by_milp, prefix_claim
 from milp_opacity.solvers.station_oracle import DecoyOracle, ExactFallback
 from milp_opacity.ts.instance import Instance
 
@@ -84,6 +84,7 @@ class _Run:
     verbose: bool = False
     write_model: str | None = None
     milp: dict[str, Any] = field(default_factory=lambda: {"solves": 0, "solve_time": 0.0, "build_time": 0.0})
+    milp_levels: dict[tuple[int, int], LevelMilp] = field(default_factory=dict)  # the station MILP per (J, P)
     _opt: Any = None
 
     def backend(self) -> Any:
@@ -217,7 +218,9 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
             _decoy_existence(run, observations)
         if run.incumbent is not None and run.stopped is None:
             lexicographic_search(run, segs, prefixes, observations, int(j_star))
-        if run.incumbent is not None and not run.milp["solves"] and run.prefix_milp and not run.out_of_time():
+        inc = run.incumbent
+        if inc is not None and run.prefix_milp and (int(inc.J_rho), inc.period) not in run.milp_levels \
+                and not run.out_of_time():
             final_level_by_milp(run, segs, prefixes)
     except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent; report what is proven
         run.stopped = Termination.TIME_LIMIT if isinstance(stop, TimeLimitReached) else Termination.INTERRUPTED
@@ -371,17 +374,27 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
             f"stopped ({run.stopped.value})" if run.stopped else "a level could not be decided")
         result.message = f"optimality not proven ({why})"
     if result.status == Status.OPTIMAL:
-        prefix = ("proven" if inc.prefix_cost == 0 else
-                  "cheapest among all loops entering the period at a π-station (station MILP); a loop entered "
-                  "mid-stretch may have a cheaper prefix" if run.milp.get("complete") else
-                  "cheapest among the loops decoded (the station MILP " + (
-                      "was not built: projected to outlast its budget" if run.milp.get("refused") else
-                      "did not finish") + "), not proven minimal")
+        prefix = prefix_claim(run, inc.prefix_cost, int(inc.J_rho), inc.period)
         result.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": prefix}
+
+
+def _milp_stats(result: Result, run: _Run) -> None:
+    """The station MILP's numbers at the incumbent's level (the deciding one: its model size, whether every call
+    there finished), every level's record, and ``solve_time``: seconds spent in MILP backends (station MILP and
+    the exact decoy model together)."""
+    inc = run.incumbent
+    rec = None if inc is None else run.milp_levels.get((int(inc.J_rho), inc.period))
+    run.milp["levels"] = [r.to_dict() for r in run.milp_levels.values()]
+    run.milp["complete"] = bool(rec is not None and rec.complete and rec.entry_cost is not None)
+    run.milp["entry_cost"] = None if rec is None else rec.entry_cost
+    run.milp["model"] = {} if rec is None else rec.model
+    exact = run.oracle.exact.solve_time if run.oracle.exact else 0.0
+    result.solve_time = run.milp["solve_time"] + exact
 
 
 def _finish(result: Result, run: _Run | None, t0: float) -> Result:
     if run is not None:
+        _milp_stats(result, run)
         result.stats.update(levels=[lv.to_dict() for lv in run.levels], oracle=dict(run.oracle.counts),
                             milp={k: v for k, v in run.milp.items() if k != "model"}, model=run.milp.get("model", {}),
                             undecided=len(run.undecided),
