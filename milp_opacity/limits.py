@@ -40,6 +40,16 @@ class TimeLimitReached(Exception):  # noqa: N818 - a signal, not an error
         self.phase = phase
 
 
+class BudgetRefused(TimeLimitReached):
+    """A model its build budget refused (projected to outlast the time left), well before the deadline itself:
+    ``solve`` reports it as ``termination: budget_limit``, not ``time_limit``."""
+
+
+def stop_termination(stop: TimeLimitReached) -> str:
+    """The termination value a stop reports: ``budget_limit`` for a refused model, ``time_limit`` otherwise."""
+    return "budget_limit" if isinstance(stop, BudgetRefused) else "time_limit"
+
+
 @dataclass(frozen=True)
 class Deadline:
     """A point on the monotonic clock (``None``: no limit)."""

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from milp_opacity import limits
-from milp_opacity.limits import TimeLimitReached
+from milp_opacity.limits import BudgetRefused
 
 TRANSFER_FACTOR = 4.0
 """Seconds to build *and* transfer a model, per second its Pyomo build took.  Measured 5.4 (``gridmap_far`` 20: 2.5 s to
@@ -84,12 +84,12 @@ def record(kind: str, edges: int, seconds: float) -> None:
 
 
 def check_affordable(edges: int, what: str, kind: str = "master") -> None:
-    """Raise :class:`TimeLimitReached` if a model of ``kind`` with ``edges`` graph edges cannot be built and transferred
+    """Raise :class:`~milp_opacity.limits.BudgetRefused` if a model of ``kind`` with ``edges`` graph edges cannot be built and transferred
     before the current deadline with :data:`SOLVE_SHARE` of the time left to spare (none active: never)."""
     left = limits.current().left()
     cost = rate(kind).projected(edges)
     if left is not None and cost > (1.0 - SOLVE_SHARE) * left:
-        raise TimeLimitReached(f"{what}: {edges} graph edges, about {cost:.0f} s to build and transfer, "
+        raise BudgetRefused(f"{what}: {edges} graph edges, about {cost:.0f} s to build and transfer, "
                                f"{max(0.0, left):.0f} s left (a model is built only if its solve keeps "
                                f"{SOLVE_SHARE:.0%} of that)")
 

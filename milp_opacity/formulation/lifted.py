@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 
-from milp_opacity.limits import TimeLimitReached
+from milp_opacity.limits import BudgetRefused
 from milp_opacity.product.product import Product
 
 
@@ -125,7 +125,7 @@ def lifted_loop_graph(prod: Product, clock_bound: int, ap: str | None = None, *,
                 stack.append(key)
             raw_edges.append((a, index[key], w, g))
         if max_edges is not None and len(raw_edges) > 2 * max_edges:
-            raise TimeLimitReached(f"clock lift (bound {clock_bound}): more than {2 * max_edges} edges before "
+            raise BudgetRefused(f"clock lift (bound {clock_bound}): more than {2 * max_edges} edges before "
                                    f"pruning, a model of at most {max_edges} can be built and solved in the time left")
     # keep lifted nodes on a cycle through an accepting node
     lg = nx.DiGraph()

@@ -33,7 +33,7 @@ BACKENDS: dict[str, tuple[str, str]] = {
     "highs": ("appsi_highs", "pip install highspy"),
     "cbc": ("cbc", "apt-get install coinor-cbc (Debian) or conda install coin-or-cbc"),
     "glpk": ("glpk", "apt-get install glpk-utils (Debian)"),
-    "scip": ("scip", "install the SCIP binary (scipopt.org) so that 'scip' is on PATH"),
+    "scip": ("scip_direct", "pip install 'milp_opacity[scip]' (or pip install pyscipopt)"),
     "gurobi": ("gurobi", "install Gurobi with a license (gurobi_cl on PATH)"),
     "cplex": ("cplex", "install CPLEX (cplex on PATH)"),
 }
@@ -105,7 +105,8 @@ def unknown_backend(name: str) -> str | None:
             f"{', '.join(available_backends()) or 'none'})")
 
 
-def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads: int | None, verbose: bool) -> Any:
+def require_backend(name: str) -> None:
+    """Fail before any work when ``name`` is not a backend, or not installed here (saying how to install it)."""
     if name not in BACKENDS:
         raise OptionError(unknown_backend(name))
     pyomo_name, how = BACKENDS[name]
@@ -113,6 +114,11 @@ def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads:
         raise SolverNotAvailableError(
             f"solver {name!r} (Pyomo {pyomo_name!r}) is not available on this machine: {how}; installed here: "
             f"{', '.join(available_backends()) or 'none'}")
+
+
+def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads: int | None, verbose: bool) -> Any:
+    require_backend(name)
+    pyomo_name = BACKENDS[name][0]
     if not (0 <= mip_gap < 1):
         raise OptionError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
     opt = pyo.SolverFactory(pyomo_name)
@@ -144,7 +150,7 @@ def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads:
         opt.options["mipgap"] = mip_gap
         if time_limit is not None:
             opt.options["tmlim"] = max(1, int(math.ceil(time_limit)))
-    elif name == "scip":
+    elif name == "scip":  # pyscipopt through Pyomo's scip_direct (SCIP runs one thread: threads is not used)
         opt.options["limits/gap"] = mip_gap
         if time_limit is not None:
             opt.options["limits/time"] = time_limit

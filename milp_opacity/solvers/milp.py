@@ -35,7 +35,7 @@ from milp_opacity.errors import OptionError, PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.export import check_model_path
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.product.product import build_product
-from milp_opacity.solvers.backends import BACKENDS, make_solver, unknown_backend
+from milp_opacity.solvers.backends import BACKENDS, make_solver, require_backend, unknown_backend
 from milp_opacity.solvers.milp_engine import _Engine
 from milp_opacity.solvers.milp_levels import _search_levels
 from milp_opacity.solvers.milp_oracle import _decoy_oracle
@@ -114,6 +114,7 @@ def solve_milp(
     t_start = time.perf_counter()
     _check_options(instance, max_period, max_gap, max_iterations, connectivity, formulation)
     check_model_path(write_model)
+    require_backend(solver)  # before any search: an absent backend would otherwise end it, throwing the plan away
     pre = _Prelude()
     if formulation == "stations" and instance.observation != "set":
         formulation = "lazy"  # the station engine encodes the set observation model: a relaxation of this one

@@ -24,7 +24,7 @@ from milp_opacity.formulation.milp_model import (
     build_model,
     gap_above_terms,
 )
-from milp_opacity.limits import TimeLimitReached
+from milp_opacity.limits import TimeLimitReached, stop_termination
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.milp_cuts import _apply_cut, _floor_cuts, _station_floor_cuts
 from milp_opacity.solvers.milp_engine import _Engine, _Search
@@ -71,7 +71,8 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
             _solve_level(eng, srch, plevel)
         except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent: report what is proven
             srch.stop = True
-            srch.termination = Termination.TIME_LIMIT if isinstance(stop, TimeLimitReached) else Termination.INTERRUPTED
+            srch.termination = Termination(stop_termination(stop)) if isinstance(stop, TimeLimitReached) \
+                else Termination.INTERRUPTED  # budget_limit: a model its build budget refused
             if isinstance(stop, TimeLimitReached):
                 result.stats["stopped_in"] = stop.phase  # e.g. a model build that would not end in time
             break

@@ -159,7 +159,7 @@ def _solve_scaled(instance: Instance, method: str, fn: Callable[..., Result], sp
         try:
             result = fn(target, **options)
         except limits.TimeLimitReached as stop:  # a phase with no incumbent to offer (automaton, product, ...)
-            result = Result(method=method, status=Status.UNKNOWN, termination=Termination.TIME_LIMIT,
+            result = Result(method=method, status=Status.UNKNOWN, termination=Termination(limits.stop_termination(stop)),
                             stats={"stopped_in": stop.phase},
                             message=f"time limit {options.get('time_limit')} s reached during {stop.phase}")
         except KeyboardInterrupt:  # SIGINT where the method keeps no incumbent

@@ -124,6 +124,8 @@ def _solve_entry(run: _Run, rl: RhoLoops, rec: LevelMilp, s: int, e: int,
         run.milp["solves"] += 1
         if out.status != "optimal":
             run.milp.setdefault("failures", []).append(f"{out.status}: {out.log[:200]}".rstrip(": "))
+            if out.status == "error":  # the backend failed (a crash, a size-limited licence): reported as a failure
+                run.milp.setdefault("errors", []).append(out.log[:300] or f"{run.solver} failed")
             break
         end, steps = solution_walk(model, mmap)
         loop_end, row = mmap.ends[end]
@@ -213,6 +215,23 @@ def prefix_claim(run: _Run, prefix_cost: int, lam: int, period: int) -> str:
     return (f"not proven minimal: the station MILP proved {rec.entry_cost} the least cost of a prefix entering a "
             "loop of this (J, P) at a π-station; the plan's own (shortest) prefix costs "
             f"{prefix_cost}, and a loop entered elsewhere may have a cheaper one")
+
+
+def backend_failure(result: Any, run: _Run) -> None:
+    """A station MILP the backend failed on (not a time limit): the result is not ``optimal`` and ends in
+    ``termination: error``, naming the backend and its message; the certified plan, if any, is kept."""
+    from milp_opacity.solvers.result import Status, Termination
+
+    errors = run.milp.get("errors")
+    if not errors:
+        return
+    result.termination = Termination.ERROR
+    if result.status not in (Status.INFEASIBLE, Status.INFEASIBLE_WITHIN_BOUNDS, Status.UNKNOWN):
+        result.status = Status.FEASIBLE if result.plan is not None else Status.UNKNOWN
+    result.stats.pop("tie_breaks", None)
+    result.message = (f"MILP backend {run.solver!r} failed ({len(errors)} solve(s): {errors[0][:200]}); the plan is "
+                      "certified, but the answer is not claimed optimal" + ("; " + result.message if result.message
+                                                                            else ""))
 
 
 def _write(model: Any, path: str, run: _Run, e: int, p: int, lam: int, k: int) -> None:

@@ -24,7 +24,7 @@ from typing import Any
 from milp_opacity import limits, progress
 from milp_opacity.buchi.translate import buchi
 from milp_opacity.certify.checker import certify, certify_loop_counted
-from milp_opacity.limits import TimeLimitReached
+from milp_opacity.limits import TimeLimitReached, stop_termination
 from milp_opacity.reduce.decoys import DecoySets
 from milp_opacity.reduce.event_search import EventGraph
 from milp_opacity.reduce.prefixes import StationPrefixes, station_prefixes
@@ -35,7 +35,7 @@ from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Result, Status, Termination
 from milp_opacity.solvers.station_levels import Level, lexicographic_search, more_beyond, scan_periods
-from milp_opacity.solvers.station_milp import LevelMilp, final_level_by_milp, prefix_claim
+from milp_opacity.solvers.station_milp import LevelMilp, backend_failure, final_level_by_milp, prefix_claim
 from milp_opacity.solvers.station_oracle import DecoyOracle, ExactFallback
 from milp_opacity.ts.instance import Instance
 
@@ -223,9 +223,11 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
                 and not run.out_of_time():
             final_level_by_milp(run, segs, prefixes)
     except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent; report what is proven
-        run.stopped = Termination.TIME_LIMIT if isinstance(stop, TimeLimitReached) else Termination.INTERRUPTED
+        run.stopped = Termination(stop_termination(stop)) if isinstance(stop, TimeLimitReached) \
+            else Termination.INTERRUPTED
         result.stats["stopped_in"] = stop.phase if isinstance(stop, TimeLimitReached) else "interrupt"
     _report(result, run, j_star)
+    backend_failure(result, run)
     return _finish(result, run, t0)
 
 
