@@ -193,7 +193,7 @@ def _solver_list(text: str) -> list[str]:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from milp_opacity.cli import EXIT_FAIL, EXIT_OK, _check_out_path, _progress
-    from milp_opacity.compare import compare, disagreements, table, to_csv
+    from milp_opacity.compare import compare, disagreements, failed, table, to_csv
     from milp_opacity.solvers.registry import method_options
 
     out = _check_out_path(args.csv, list(args.files))
@@ -204,15 +204,22 @@ def cmd_compare(args: argparse.Namespace) -> int:
     formulations = [f.strip() for f in args.formulations.split(",")] if args.formulations else None
     instances = [(f, load_from_args(args, f)) for f in args.files]  # every file is checked before solving
     rows = compare(instances, methods=methods, solvers=solvers, formulations=formulations,
-                   time_limit=args.time_limit, on_run=lambda text: _progress(args, f"compare: {text}…"))
+                   time_limit=args.time_limit, threads=args.threads,
+                   on_run=lambda text: _progress(args, f"compare: {text}…"))
     print(table(rows), end="")
     notes = disagreements(rows)
     for n in notes:
         print(f"DISAGREEMENT: {n}")
+    bad = [r for r in rows if failed(r)]
+    for r in bad:
+        print(f"FAILED: {r.file}: {'/'.join(x for x in (r.method, r.solver, r.formulation) if x)}: status {r.status}, "
+              f"termination {r.termination}: {r.message}")
     if out is not None:
         write_or_print(to_csv(rows), out)
         print(f"{len(rows)} rows written to {out}")
-    return EXIT_FAIL if notes or any(r.status == "error" for r in rows) else EXIT_OK
+    if notes or bad:
+        print(f"compare: exit 1: {len(notes)} disagreement(s), {len(bad)} failed run(s)")
+    return EXIT_FAIL if notes or bad else EXIT_OK
 
 
 def add_compare_command(sub: Any, common: Any) -> None:
@@ -220,8 +227,10 @@ def add_compare_command(sub: Any, common: Any) -> None:
 
     p = sub.add_parser("compare", help="compare MILP backends, formulations and methods on your files",
                        description="Solve every FILE with every method × MILP backend × formulation and print "
-                                   "a table (status, J, bound, gap, time, model size); --csv writes it too. "
-                                   "Exit 1 if a run fails or proven optima disagree.")
+                                   "a table (status, termination, J, P, prefix cost, bound, gap, time, MILP time, "
+                                   "size of the deciding model); --csv writes it too. Exit 1 if a run fails "
+                                   "(status or termination error) or proven optima disagree on J, P or, between "
+                                   "backends, the prefix cost.")
     p.add_argument("files", metavar="FILE", nargs="+", help="instance files")
     p.add_argument("--solvers", default="highs", metavar="S,T", help="MILP backends, comma-separated (highs); "
                    "absent ones are reported and left out")
@@ -229,5 +238,20 @@ def add_compare_command(sub: Any, common: Any) -> None:
     p.add_argument("--formulations", default=None, metavar="F,G",
                    help="MILP formulations, comma-separated (default: the method's default)")
     p.add_argument("--time-limit", "-t", type=_positive_float, metavar="S", help="time limit per run, seconds")
+    p.add_argument("--threads", type=_thread_count, metavar="N", help="MILP backend threads per run (default: "
+                   "each backend's own; the same N for every backend makes times comparable)")
     p.add_argument("--csv", metavar="OUT.csv", help="also write the rows as CSV (atomically)")
     _finish(p, cmd_compare)
+
+
+def _thread_count(text: str) -> int:
+    """``--threads``: a whole number from 1 to 64 (the ``threads`` option's range)."""
+    import argparse as ap
+
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= 64:
+        raise ap.ArgumentTypeError(f"--threads must be a whole number from 1 to 64, got {text!r}")
+    return n

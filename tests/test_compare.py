@@ -40,7 +40,12 @@ def test_compare_backends_and_formulations(tmp_path: Path, capsys: pytest.Captur
     lazy = {r["constraints"] for r in rows if r["formulation"] == "lazy"}
     assert len(monolithic) == len(lazy) == 1 and monolithic != lazy  # the same model whatever the backend
     table = text.splitlines()
-    assert table[0].split()[:6] == ["instance", "method", "solver", "formulation", "status", "J"]
+    assert table[0].split()[:9] == ["instance", "method", "solver", "formulation", "status", "termination", "J", "P",
+                                    "prefix"]
+    assert "milp [s]" in table[0]
+    for r in rows:
+        if r["method"] == "milp":
+            assert r["period"] == "8" and r["prefix_cost"] == "0" and float(r["milp_time"]) > 0
     assert sum(ln.startswith("case_study") for ln in table) == len(rows)
     assert f"{len(rows)} rows written to {out}" in text
 
@@ -69,5 +74,46 @@ def test_errors_and_disagreements_exit_1(tmp_path: Path, capsys: pytest.CaptureF
     row = cmp.run_one(case_study, CASE, "milp", {"solver": "highs"})
     other = cmp.CompareRow(**{**row.__dict__, "solver": "cbc", "objective": 5})
     notes = cmp.disagreements([row, other])
-    assert len(notes) == 1 and "proven optima differ" in notes[0] and "milp/cbc J=5" in notes[0]
+    assert len(notes) == 1 and "proven optima differ in J" in notes[0] and "milp/cbc J=5" in notes[0]
     assert cmp.disagreements([row, cmp.CompareRow(**{**row.__dict__, "solver": "cbc"})]) == []
+    notes = cmp.disagreements([row, cmp.CompareRow(**{**row.__dict__, "solver": "cbc", "period": 9})])
+    assert len(notes) == 1 and "differ in the period P" in notes[0] and "milp/cbc P=9" in notes[0]
+    notes = cmp.disagreements([row, cmp.CompareRow(**{**row.__dict__, "solver": "cbc", "prefix_cost": 3})])
+    assert len(notes) == 1 and "different prefix costs" in notes[0] and "cbc prefix=3" in notes[0]
+    # another method may break the third tie differently (documented): only backends of one engine must agree
+    assert cmp.disagreements([row, cmp.CompareRow(**{**row.__dict__, "method": "reference", "solver": "",
+                                                      "prefix_cost": 3})]) == []
+
+
+def test_a_failed_backend_is_a_failure_not_an_optimal_row(monkeypatch: pytest.MonkeyPatch,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """A backend that fails every solve (a crash, Gurobi's size-limited licence) used to give a fast ``optimal``
+    row (the station search's plan stood, its MILP had failed): now status feasible, termination error, exit 1."""
+    def broken(*args: object, **kw: object) -> backends.SolveOutcome:
+        return backends.SolveOutcome("error", None, None, None, "Model too large for size-limited license")
+
+    monkeypatch.setattr(backends, "run_solver", broken)
+    rc = main(["compare", str(MODELS / "grid_n5_s0.yaml")])
+    out = capsys.readouterr().out
+    assert rc == 1, out
+    row = out.splitlines()[2].split()
+    assert row[4] == "feasible" and row[5] == "error"
+    assert "FAILED:" in out and "size-limited license" in out and "1 failed run(s)" in out
+
+
+def test_threads_reach_the_backend(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    seen: list[object] = []
+    real = backends.make_solver
+
+    def spy(name: str, **kw: object) -> object:
+        seen.append(kw["threads"])
+        return real(name, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(backends, "make_solver", spy)
+    monkeypatch.setattr("milp_opacity.solvers.milp.make_solver", spy)
+    assert main(["compare", CASE, "--threads", "1", "--formulations", "lazy"]) == 0
+    assert seen and set(seen) == {1}
+    with pytest.raises(SystemExit) as stop:  # argparse: usage error
+        main(["compare", CASE, "--threads", "0"])
+    assert stop.value.code == 2
+    assert "--threads must be a whole number from 1 to 64" in capsys.readouterr().err

@@ -242,7 +242,7 @@ def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo
     with limits.active(limits.Deadline.after(cost / (1 - bb.SOLVE_SHARE) + 5)):
         bb.check_affordable(40_000, "roomy")
     with limits.active(limits.Deadline.after(cost / (1 - bb.SOLVE_SHARE) - 1)), \
-            pytest.raises(limits.TimeLimitReached, match="tight"):
+            pytest.raises(limits.BudgetRefused, match="tight"):
         bb.check_affordable(40_000, "tight")
     monkeypatch.setattr(bb, "RATES", {})
     monkeypatch.setattr(bb, "SAMPLE_EDGES", 1)
@@ -250,8 +250,9 @@ def test_a_model_projected_to_overrun_the_time_limit_is_not_built(case_study: mo
     inst = case_study.with_options(observation="sequence")  # its lazy search needs a second, larger master
     # (no seed: the bounded reference's plan, proven by the letter-synchronised pairs, would answer without a model)
     r = mo.solve(inst, formulation="lazy", time_limit=60, reference_seed=False, price_of_opacity=False)
-    assert r.termination is mo.Termination.TIME_LIMIT and r.status is mo.Status.UNKNOWN
-    # refused (the lift that would feed the model, or the model itself), not stopped by the clock
+    # refused (the lift that would feed the model, or the model itself), not stopped by the clock: its own termination
+    assert r.termination is mo.Termination.BUDGET_LIMIT and r.status is mo.Status.UNKNOWN
+    assert r.wall_time < 30
     assert r.stats["stopped_in"].startswith(("model build", "clock lift")), r.stats["stopped_in"]
 
 
