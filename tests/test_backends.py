@@ -197,3 +197,41 @@ def test_highs_presolve_is_switched_off_only_for_a_solve_it_could_not_finish_in_
     fresh = SimpleNamespace(highs_options={})  # no HiGHS model transferred yet: nothing to measure
     with backends._presolve_within(fresh, 0.1):
         assert "presolve" not in fresh.highs_options
+
+
+def test_an_absent_backend_is_refused_before_any_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    """It used to be found absent only when the first MILP was built, after the whole station search (whose plan
+    was then thrown away): now the solve stops at once, naming the backend and how to install it."""
+    import milp_opacity.solvers.unconstrained as unconstrained
+
+    real = backends.backend_available
+    monkeypatch.setattr(backends, "backend_available", lambda n: n != "cbc" and real(n))
+
+    def no_search(*args: Any, **kw: Any) -> Any:
+        raise AssertionError("the search started")
+
+    monkeypatch.setattr(unconstrained, "solve_unconstrained", no_search)
+    inst = mo.load_instance(str(ROOT / "models" / "grid_n5_s0.yaml"))
+    for formulation in ("stations", "lazy"):
+        with pytest.raises(mo.SolverNotAvailableError, match=r"'cbc'.*apt-get install coinor-cbc"):
+            mo.solve(inst, solver="cbc", formulation=formulation)
+
+
+def test_scip_is_reached_through_pyscipopt() -> None:
+    """SCIP through Pyomo's scip_direct (pip install pyscipopt, the 'scip' extra), not a shell binary."""
+    assert backends.BACKENDS["scip"][0] == "scip_direct" and "pyscipopt" in backends.BACKENDS["scip"][1]
+    try:
+        import pyscipopt  # noqa: F401
+    except ImportError:
+        assert not backend_available("scip")
+        pytest.skip("pyscipopt is not installed (pip install 'milp_opacity[scip]')")
+    assert backend_available("scip")
+    opt = backends.make_solver("scip", time_limit=5, mip_gap=0.0, threads=None, verbose=False)
+    m = _model()
+    out = run_solver(opt, "scip", m, verbose=False, time_limit=5)
+    assert out.status == "optimal" and out.objective == pytest.approx(-1.0) and pyo.value(m.x) == pytest.approx(1)
+    m.c2 = pyo.Constraint(expr=m.x + m.y >= 7)  # x <= 1, y <= 4: infeasible
+    assert run_solver(opt, "scip", m, verbose=False, time_limit=5).status == "infeasible"
+    r = mo.solve(mo.load_instance(str(ROOT / "models" / "grid_n5_s0.yaml")), solver="scip", price_of_opacity=False)
+    base = mo.solve(mo.load_instance(str(ROOT / "models" / "grid_n5_s0.yaml")), price_of_opacity=False)
+    assert r.status == base.status and r.plan.to_dict() == base.plan.to_dict() and r.solve_time > 0
