@@ -120,3 +120,16 @@ def test_written_model_header_maps_its_optimum_to_the_answer(path: str, tmp_path
     assert j == r.objective and entry == r.stats["milp"]["entry_cost"] == r.stats["milp"]["exported_entry_cost"]
     assert "entry cost" in head and "shortest prefix" in head
     assert r.plan.prefix_cost <= entry  # the plan's shortest prefix: never dearer than the entry it proves
+
+
+@pytest.mark.parametrize("formulation", ["stations", "lazy", "decomposed", "monolithic", "sequence"])
+def test_solve_time_is_positive_whenever_a_backend_ran(formulation: str) -> None:
+    """Top-level solve_time was 0.0 for every default-engine result (and for sequence answers from the set
+    relaxation) while a backend had run: it is the time spent in MILP backends, for every formulation."""
+    inst = mo.load_instance("models/case_study.yaml")
+    if formulation == "sequence":
+        r = mo.solve(inst.with_options(observation="sequence"), price_of_opacity=False)
+    else:
+        r = mo.solve(inst, formulation=formulation, price_of_opacity=False)
+    assert r.status == mo.Status.OPTIMAL
+    assert 0 < r.solve_time <= r.wall_time

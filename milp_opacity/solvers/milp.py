@@ -146,6 +146,7 @@ def solve_milp(
                           decode_budget=decode_budget, write_model=write_model, decoy_clocks=decoy_clocks,
                           formulation=formulation, connectivity=connectivity,
                           split_multiplicity=split_multiplicity, rho_layers=rho_layers)
+    result.solve_time += pre.milp_solve_time
     if set_relaxation and instance.observation == "sequence":
         from milp_opacity.solvers.sequence_floor import letter_sync_after
 
@@ -167,6 +168,7 @@ class _Prelude:
     key_floor: tuple[int, int] | None = None
     seed_stats: dict[str, Any] | None = None  # stats["reference_seed"]
     answer: Result | None = None  # a global answer: returned as it is
+    milp_solve_time: float = 0.0  # seconds step 0 spent in MILP backends (added to the answer's solve_time)
 
 
 def _step_zero(instance: Instance, solver: str, time_limit: float | None, threads: int | None, verbose: bool,
@@ -179,8 +181,10 @@ def _step_zero(instance: Instance, solver: str, time_limit: float | None, thread
     if got.result is not None and (max_period is None or got.result.plan is None
                                    or got.result.plan.period <= max_period):
         got.result.wall_time = time.perf_counter() - t_start
+        got.result.solve_time += got.milp_solve_time  # time in MILP backends, the relaxation's included
         return _Prelude(answer=got.result)  # (an optimum past the user's max_period is not the answer within it)
-    return _Prelude(got.floor, got.stats, got.seed, got.seed_from, got.decoy_oracle, got.key_floor)
+    return _Prelude(got.floor, got.stats, got.seed, got.seed_from, got.decoy_oracle, got.key_floor,
+                    milp_solve_time=got.milp_solve_time)
 
 
 def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *, solver: str,

@@ -65,7 +65,6 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     t0 = time.perf_counter()
     st.oracle_calls += 1
     sub, known = _oracle_state(st)
-    ts = time.perf_counter()
     try:
         admissible: int | None = _admissible(inst, prod, xi_graph, bounds_base["max_multiplicity"], observed, top, st)
     except BitsetTooLarge as exc:
@@ -73,7 +72,6 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
         sub.log.append(f"path floor skipped: {exc}")
     except TimeLimitReached:
         return _OracleAnswer("time_limit")
-    sub.solve_time += time.perf_counter() - ts
     answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, top, admissible, opt, solver, sub,
                           verbose, t_start, time_limit)
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
@@ -197,7 +195,6 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
     sub.log.append(f"relaxed decoy (no ratio): least period ≥ {period} is {least}")
     if least > period:
         return _OracleAnswer("none", upto=least - 1)
-    ts = time.perf_counter()
     try:
         found = single_visit_decoy(prod, xi_graph, observed, period, decoys)
     except BitsetTooLarge as exc:
@@ -205,7 +202,6 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
         sub.log.append(f"single-visit decoy skipped: {exc}")
     except TimeLimitReached:
         return _OracleAnswer("time_limit")
-    sub.solve_time += time.perf_counter() - ts
     sub.log.append(f"single-visit decoy (k = 1, m = 1): {'found' if found else 'none'}")
     if found is not None:
         return _OracleAnswer("found", found[0], found[1])

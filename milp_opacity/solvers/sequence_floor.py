@@ -122,6 +122,7 @@ class SetRelaxation:
     key_floor: tuple[int, int] | None = None  # a global lower bound on (J_rho, P) of every sequence-opaque plan
     decoy_oracle: DecoyOracle | None = None  # the plain stage's station decoy oracle: exact set-model (E, P) answers
     j_star: float | None = None  # the unconstrained optimum (the set stage's)
+    milp_solve_time: float = 0.0  # seconds its station engines spent in MILP backends (the answer's solve_time)
 
 
 def stage_budget(num_states: int, time_limit: float | None) -> float:
@@ -212,6 +213,7 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
         _keep_own_decoys(instance, out, collect, back)
         return False
     stats["engine_time"] = round(time.perf_counter() - te, 3)
+    out.milp_solve_time += r.solve_time
     if lift is None and isinstance(collect.get("oracle"), DecoyOracle):
         out.decoy_oracle = collect["oracle"]
         out.decoy_oracle.exact = None  # its exact model's deadline was this stage's; the lazy engine has its own
