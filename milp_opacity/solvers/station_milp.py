@@ -222,7 +222,7 @@ def backend_failure(result: Any, run: _Run) -> None:
     ``termination: error``, naming the backend and its message; the certified plan, if any, is kept."""
     from milp_opacity.solvers.result import Status, Termination
 
-    errors = run.milp.get("errors")
+    errors = list(run.milp.get("errors", [])) + [u for u in run.undecided if "stopped (error)" in u]  # + exact decoy
     if not errors:
         return
     result.termination = Termination.ERROR
