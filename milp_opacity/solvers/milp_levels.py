@@ -141,7 +141,7 @@ def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
         if jmax is None:
             if outcome == "infeasible":
                 break  # no decoy with P <= plevel: no opaque plan either
-            srch.offer(plan, outcome)
+            _offer(srch, st, plan, outcome)
             if outcome not in ("optimal", "feasible"):
                 srch.termination, srch.stop = _termination(outcome), True
                 break
@@ -149,10 +149,17 @@ def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
             continue
         if outcome == "infeasible":
             continue
-        srch.offer(plan, outcome)
+        _offer(srch, st, plan, outcome)
         if outcome != "optimal":
             srch.termination, srch.stop = _termination(outcome), True
         break  # a level with a plan: larger clocks at this period bound cannot do better
+
+
+def _offer(srch: _Search, st: Any, plan: Any, outcome: str) -> None:
+    """Offer a level's plan; if it becomes the incumbent, its model's size is the one the result reports."""
+    srch.offer(plan, outcome)
+    if plan is not None and srch.incumbent is plan:
+        st.deciding_model = dict(st.model_stats)
 
 
 def _after_decoy_only(eng: _Engine, srch: _Search, plevel: int) -> int:

@@ -89,7 +89,8 @@ def _report_stats(eng: _Engine, result: Result) -> None:
     result.stats.update({
         "iterations": st.iterations, "cuts": sum(len(c) for c in st.cuts) + st.other_cuts,
         "undecided_cuts": st.undecided,
-        "mip_nodes": st.mip_nodes, "decode_steps": st.decode_steps, "model": st.model_stats, "levels": st.levels,
+        "mip_nodes": st.mip_nodes, "decode_steps": st.decode_steps, "model": st.deciding_model or st.model_stats,
+        "last_model": st.model_stats, "levels": st.levels,
         "bounds_used": {"max_period": eng.pmax, **eng.bounds_base},
         "formulation": eng.formulation,
         "oracle": {"calls": st.oracle_calls, "time": st.oracle_time, "no_decoy_cuts": len(st.ep_cuts),

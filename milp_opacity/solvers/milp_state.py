@@ -31,6 +31,7 @@ class _State:
     build_time: float = 0.0
     solve_time: float = 0.0
     model_stats: dict[str, Any] = field(default_factory=dict)
+    deciding_model: dict[str, Any] = field(default_factory=dict)  # size of the model whose plan is the incumbent
     levels: list[dict[str, Any]] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
     # lazy / decomposed formulations: (E, P) pairs proven to have no decoy, and the oracle's answers
