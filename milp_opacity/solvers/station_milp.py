@@ -122,6 +122,8 @@ def _solve_entry(run: _Run, rl: RhoLoops, rec: LevelMilp, s: int, e: int,
         out = run_solver(run.backend(), run.solver, model, verbose=run.verbose, time_limit=budget)
         run.milp["solve_time"] += time.perf_counter() - ts
         run.milp["solves"] += 1
+        if out.status == "infeasible":  # proven: no (primitive) loop of the level enters here
+            return None
         if out.status != "optimal":
             run.milp.setdefault("failures", []).append(f"{out.status}: {out.log[:200]}".rstrip(": "))
             if out.status == "error":  # the backend failed (a crash, a size-limited licence): reported as a failure
