@@ -206,7 +206,8 @@ def prefix_claim(run: _Run, prefix_cost: int, lam: int, period: int) -> str:
     rec = run.milp_levels.get((int(lam), int(period)))
     if rec is None or rec.entry_cost is None:
         why = ("was not run" if rec is None and not run.prefix_milp else
-               "was not built: projected to outlast its budget" if rec is not None and rec.refused else
+               "was not run: no time was left" if rec is None else
+               "was not built: projected to outlast its budget" if rec.refused else
                "did not finish")
         return f"cheapest among the loops decoded (the station MILP {why}), not proven minimal"
     if not rec.complete:
