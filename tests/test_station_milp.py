@@ -85,12 +85,13 @@ def _instances() -> list[tuple[str, mo.Instance]]:
 @pytest.mark.slow
 @pytest.mark.parametrize("name, inst", _instances(), ids=lambda x: x if isinstance(x, str) else "")
 def test_backends_return_the_same_plan(name: str, inst: mo.Instance) -> None:
-    """HiGHS, CBC and GLPK give identical (J, P, prefix cost, plan): the station MILP's tie-break is decoded
+    """HiGHS, CBC, GLPK (and SCIP when installed) give identical (J, P, prefix cost, plan): the station MILP's tie-break is decoded
     canonically from its proven entry cost, not from the backend's own optimal point (8 of 17 instances
     differed, gridmap_far 30: prefix cost 28 / 2 / 27)."""
     if not (shutil.which("cbc") and shutil.which("glpsol")):
         pytest.skip("cbc and glpsol are installed by .ci/run (Debian coinor-cbc, glpk-utils)")
-    rs = {s: mo.solve(inst, solver=s, price_of_opacity=False) for s in ("highs", "cbc", "glpk")}
+    solvers = ["highs", "cbc", "glpk"] + (["scip"] if backends.backend_available("scip") else [])
+    rs = {s: mo.solve(inst, solver=s, price_of_opacity=False) for s in solvers}
     assert rs["highs"].stats["milp"]["complete"]
     # a backend stopped by the level's 4-s budget (CBC, on a loaded machine) proved less: compared only when not
     rs = {s: r for s, r in rs.items() if r.stats["milp"]["complete"]}
