@@ -40,7 +40,7 @@ from milp_opacity.errors import OptionError, PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.export import check_model_path
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.product.product import build_product
-from milp_opacity.solvers.backends import BACKENDS, make_solver, unknown_backend
+from milp_opacity.solvers.backends import BACKENDS, make_solver, require_backend, unknown_backend
 from milp_opacity.solvers.milp_engine import _Engine
 from milp_opacity.solvers.milp_levels import _search_levels
 from milp_opacity.solvers.milp_oracle import _decoy_oracle
@@ -119,6 +119,7 @@ def solve_milp(
     t_start = time.perf_counter()
     _check_options(instance, max_period, max_gap, max_iterations, connectivity, formulation)
     check_model_path(write_model)
+    require_backend(solver)  # before any search: an absent backend would otherwise end it, throwing the plan away
     pre = _Prelude()
     if formulation == "stations" and instance.observation != "set":
         formulation = "lazy"  # the station engine encodes the set observation model: a relaxation of this one
@@ -150,6 +151,7 @@ def solve_milp(
                           decode_budget=decode_budget, write_model=write_model, decoy_clocks=decoy_clocks,
                           formulation=formulation, connectivity=connectivity,
                           split_multiplicity=split_multiplicity, rho_layers=rho_layers)
+    result.solve_time += pre.milp_solve_time
     if set_relaxation and instance.observation == "sequence":
         from milp_opacity.solvers.sequence_floor import letter_sync_after
 
@@ -171,6 +173,7 @@ class _Prelude:
     key_floor: tuple[int, int] | None = None
     seed_stats: dict[str, Any] | None = None  # stats["reference_seed"]
     answer: Result | None = None  # a global answer: returned as it is
+    milp_solve_time: float = 0.0  # seconds step 0 spent in MILP backends (added to the answer's solve_time)
 
 
 def _step_zero(instance: Instance, solver: str, time_limit: float | None, threads: int | None, verbose: bool,
@@ -183,8 +186,10 @@ def _step_zero(instance: Instance, solver: str, time_limit: float | None, thread
     if got.result is not None and (max_period is None or got.result.plan is None
                                    or got.result.plan.period <= max_period):
         got.result.wall_time = time.perf_counter() - t_start
+        got.result.solve_time += got.milp_solve_time  # time in MILP backends, the relaxation's included
         return _Prelude(answer=got.result)  # (an optimum past the user's max_period is not the answer within it)
-    return _Prelude(got.floor, got.stats, got.seed, got.seed_from, got.decoy_oracle, got.key_floor)
+    return _Prelude(got.floor, got.stats, got.seed, got.seed_from, got.decoy_oracle, got.key_floor,
+                    milp_solve_time=got.milp_solve_time)
 
 
 def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *, solver: str,

@@ -24,7 +24,7 @@ from milp_opacity.formulation.milp_model import (
     build_model,
     gap_above_terms,
 )
-from milp_opacity.limits import TimeLimitReached
+from milp_opacity.limits import TimeLimitReached, stop_termination
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.milp_cuts import _apply_cut, _floor_cuts, _station_floor_cuts
 from milp_opacity.solvers.milp_engine import _Engine, _Search
@@ -71,7 +71,8 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
             _solve_level(eng, srch, plevel)
         except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent: report what is proven
             srch.stop = True
-            srch.termination = Termination.TIME_LIMIT if isinstance(stop, TimeLimitReached) else Termination.INTERRUPTED
+            srch.termination = Termination(stop_termination(stop)) if isinstance(stop, TimeLimitReached) \
+                else Termination.INTERRUPTED  # budget_limit: a model its build budget refused
             if isinstance(stop, TimeLimitReached):
                 result.stats["stopped_in"] = stop.phase  # e.g. a model build that would not end in time
             break
@@ -140,7 +141,7 @@ def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
         if jmax is None:
             if outcome == "infeasible":
                 break  # no decoy with P <= plevel: no opaque plan either
-            srch.offer(plan, outcome)
+            _offer(srch, st, plan, outcome)
             if outcome not in ("optimal", "feasible"):
                 srch.termination, srch.stop = _termination(outcome), True
                 break
@@ -148,10 +149,17 @@ def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
             continue
         if outcome == "infeasible":
             continue
-        srch.offer(plan, outcome)
+        _offer(srch, st, plan, outcome)
         if outcome != "optimal":
             srch.termination, srch.stop = _termination(outcome), True
         break  # a level with a plan: larger clocks at this period bound cannot do better
+
+
+def _offer(srch: _Search, st: Any, plan: Any, outcome: str) -> None:
+    """Offer a level's plan; if it becomes the incumbent, its model's size is the one the result reports."""
+    srch.offer(plan, outcome)
+    if plan is not None and srch.incumbent is plan:
+        st.deciding_model = dict(st.model_stats)
 
 
 def _after_decoy_only(eng: _Engine, srch: _Search, plevel: int) -> int:
