@@ -19,6 +19,7 @@ stdout carries only the command's answer (the JSON with ``--json``).
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import logging
 import sys
 import time
@@ -81,30 +82,39 @@ def configured(verbosity: int, stream: TextIO | None = None) -> Iterator[logging
 
 
 class ProgressLine:
-    """A live status line on stderr: rewritten in place on a terminal, one line per change elsewhere.
+    """The live progress display on stderr: a tqdm status bar on a terminal or in a notebook, one line per change
+    elsewhere.
 
-    Events are merged (a field an event leaves out keeps its last value), so an engine can
-    report only what it knows at that point.  Off a terminal a line is written when the
-    level, best J or bound changes, or every ``every`` seconds, so a log file stays short.
+    Events of one phase are merged (a field an event leaves out keeps its last value), so an engine can
+    report only what it knows at that point; a new phase starts from nothing (a level, a bound or a count
+    of one phase says nothing about the next).  Off a terminal a line is written when the phase, level,
+    best J or bound changes, or every ``every`` seconds, so a log file stays short.
     """
 
-    def __init__(self, stream: TextIO | None = None, every: float = 5.0) -> None:
+    def __init__(self, stream: TextIO | None = None, every: float = 5.0, bar: bool | None = None) -> None:
         self.stream = stream if stream is not None else sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) or in_notebook()
         self.every = every
+        self.phase: str | None = None
         self.best: float | None = None
         self.bound: float | None = None
         self.detail: dict[str, Any] = {}
         self._last_key: tuple[Any, ...] | None = None
         self._last_time = 0.0
         self._dirty = False
+        self._bar: Any = _make_bar(self.stream) if (self.tty if bar is None else bar) else None
 
     def __call__(self, event: Progress) -> None:
+        if event.phase != self.phase:  # fields belong to one phase
+            self.phase, self.best, self.bound, self.detail = event.phase, None, None, {}
         self.best = event.best if event.best is not None else self.best
         self.bound = event.bound if event.bound is not None else self.bound
         self.detail.update(event.detail)
         merged = Progress(event.phase, self.best, self.bound, dict(self.detail), event.elapsed)
-        key = (self.detail.get("level"), self.best, self.bound)
+        if self._bar is not None:
+            self._bar.set_description_str(merged.line().rsplit(" | ", 1)[0], refresh=True)  # tqdm shows the time
+            return
+        key = (self.phase, self.detail.get("level"), self.best, self.bound)
         now = time.monotonic()
         if not self.tty and key == self._last_key and now - self._last_time < self.every:
             return
@@ -118,8 +128,30 @@ class ProgressLine:
         self.stream.flush()
 
     def close(self) -> None:
-        """End the in-place line (a terminal's cursor goes to the next line)."""
+        """End the live display (a terminal's cursor goes to the next line)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
         if self._dirty:
             self.stream.write("\n")
             self.stream.flush()
             self._dirty = False
+
+
+def in_notebook() -> bool:
+    """Is this a Jupyter kernel (where stderr is no terminal but shows a live widget or line)?"""
+    shell = getattr(sys.modules.get("IPython"), "get_ipython", lambda: None)()
+    return type(shell).__name__ == "ZMQInteractiveShell"
+
+
+def _make_bar(stream: TextIO) -> Any:
+    """A tqdm status bar (no total: the engines do not know one), or None where tqdm is missing."""
+    try:
+        if in_notebook() and importlib.util.find_spec("ipywidgets") is not None:
+            from tqdm.notebook import tqdm
+        else:  # (a notebook without ipywidgets: tqdm's text bar, which a notebook shows in place too)
+            from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=None, file=stream, bar_format="progress: {desc} | {elapsed}", leave=True, dynamic_ncols=True,
+                mininterval=0.1)

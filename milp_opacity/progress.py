@@ -11,6 +11,12 @@ the CLI's live progress line::
         mo.solve(inst)
 
 Every event is also logged at DEBUG under ``milp_opacity.progress``.
+
+What ``best`` may show: only the ``J_rho`` of a certified plan of the problem being
+solved, one the result would return (or beat).  An engine that solves a *relaxation*
+(the sequence model's set-model step) runs inside :func:`relaxation`: its events
+keep their bound (a relaxation's lower bound bounds the problem too) and lose their
+``best`` (a relaxation's plan need not be a plan of the problem).
 """
 
 from __future__ import annotations
@@ -31,8 +37,10 @@ log = logging.getLogger("milp_opacity.progress")
 class Progress:
     """One progress event.
 
-    ``best``: J_rho of the best certified plan so far (``None``: none yet, or not known to
-    the caller); ``bound``: a proven lower bound on the optimal J_rho (``None``: not known);
+    ``best``: J_rho of the best certified plan of the problem being solved so far (``None``:
+    none yet, or not known to the caller); never a relaxation's value;
+    ``bound``: a proven lower bound on the optimal J_rho, among the plans with period at most
+    ``detail["level"]`` where the event names a level (``None``: not known);
     ``detail``: engine-specific numbers such as ``level`` (the period bound being searched),
     ``iteration`` and ``cuts``; ``elapsed``: seconds since the outermost :func:`listen`.
     """
@@ -70,6 +78,7 @@ def _show(x: Any) -> str:
 Listener = Callable[[Progress], None]
 _listeners: ContextVar[tuple[Listener, ...]] = ContextVar("milp_opacity_progress_listeners", default=())
 _started: ContextVar[float | None] = ContextVar("milp_opacity_progress_started", default=None)
+_relaxed: ContextVar[str | None] = ContextVar("milp_opacity_progress_relaxation", default=None)
 
 
 def report(phase: str, *, best: float | None = None, bound: float | None = None, **detail: Any) -> None:
@@ -78,6 +87,9 @@ def report(phase: str, *, best: float | None = None, bound: float | None = None,
     if not listeners and not log.isEnabledFor(logging.DEBUG):
         return
     t0 = _started.get()
+    relaxed = _relaxed.get()
+    if relaxed is not None:  # a relaxation's plan is no plan of the problem: its J is not "best"
+        phase, best = relaxed, None
     event = Progress(phase, best, bound, detail, 0.0 if t0 is None else time.perf_counter() - t0)
     log.debug("%s", event.line())
     for listener in listeners:
@@ -97,3 +109,17 @@ def listen(listener: Listener) -> Iterator[None]:
     finally:
         _started.reset(start)
         _listeners.reset(token)
+
+
+@contextlib.contextmanager
+def relaxation(phase: str) -> Iterator[None]:
+    """Report the events made inside the block as ``phase``, without their ``best``.
+
+    For an engine run on a relaxation of the problem being solved (its incumbents are
+    plans of the relaxation only; its lower bounds hold for the problem too).
+    """
+    token = _relaxed.set(phase)
+    try:
+        yield
+    finally:
+        _relaxed.reset(token)

@@ -33,7 +33,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from milp_opacity import limits
+from milp_opacity import limits, progress
 from milp_opacity.certify.checker import certify
 from milp_opacity.decode.runs import _harmonic_decoy
 from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
@@ -197,7 +197,7 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
                          "grams": len(lift.grams)}
     te = time.perf_counter()
     try:  # the budget is a deadline for every phase (construction included), not only for the search
-        with limits.active(limits.Deadline.after(max(0.0, budget))):
+        with limits.active(limits.Deadline.after(max(0.0, budget))), progress.relaxation("set relaxation"):
             r = solve_stations(target, solver=solver, time_limit=budget, verbose=verbose,
                                max_iterations=max_iterations, decode_budget=decode_budget, threads=threads,
                                collect=collect, prefix_hidden=hidden,
@@ -387,6 +387,7 @@ def _offer_seed(instance: Instance, out: SetRelaxation, plan: Plan, origin: str)
     if out.seed is not None and plan_key(instance, plan) >= plan_key(instance, out.seed):
         return False
     out.seed, out.seed_from = plan, origin
+    progress.report("set relaxation", best=plan.J_rho, period=plan.period)  # a plan of this model: a "best"
     return True
 
 
