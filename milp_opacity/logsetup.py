@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import logging
+import shutil
 import sys
 import time
 from collections.abc import Iterator
@@ -102,7 +103,8 @@ class ProgressLine:
         self._last_key: tuple[Any, ...] | None = None
         self._last_time = 0.0
         self._dirty = False
-        self._bar: Any = _make_bar(self.stream) if (self.tty if bar is None else bar) else None
+        self._want_bar = self.tty if bar is None else bar
+        self._bar: Any = None  # made at the first event: a solve that reports nothing leaves no empty bar
 
     def __call__(self, event: Progress) -> None:
         if event.phase != self.phase:  # fields belong to one phase
@@ -111,6 +113,9 @@ class ProgressLine:
         self.bound = event.bound if event.bound is not None else self.bound
         self.detail.update(event.detail)
         merged = Progress(event.phase, self.best, self.bound, dict(self.detail), event.elapsed)
+        if self._want_bar and self._bar is None:
+            self._bar = _make_bar(self.stream, merged.line().rsplit(" | ", 1)[0])
+            self._want_bar = self._bar is not None
         if self._bar is not None:
             self._bar.set_description_str(merged.line().rsplit(" | ", 1)[0], refresh=True)  # tqdm shows the time
             return
@@ -144,7 +149,7 @@ def in_notebook() -> bool:
     return type(shell).__name__ == "ZMQInteractiveShell"
 
 
-def _make_bar(stream: TextIO) -> Any:
+def _make_bar(stream: TextIO, first: str) -> Any:
     """A tqdm status bar (no total: the engines do not know one), or None where tqdm is missing."""
     try:
         if in_notebook() and importlib.util.find_spec("ipywidgets") is not None:
@@ -153,5 +158,6 @@ def _make_bar(stream: TextIO) -> Any:
             from tqdm import tqdm
     except ImportError:
         return None
-    return tqdm(total=None, file=stream, bar_format="progress: {desc} | {elapsed}", leave=True, dynamic_ncols=True,
-                mininterval=0.1)
+    size = shutil.get_terminal_size()  # (a pty may report 0 x 0, where tqdm would hide its bar: 80 x 24 then)
+    return tqdm(total=None, desc=first, file=stream, bar_format="progress: {desc} | {elapsed}", leave=True,
+                ncols=size.columns, nrows=size.lines, mininterval=0.1)

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from milp_opacity import progress
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.product.product import Product
 from milp_opacity.solvers.milp_state import _OracleAnswer, _Proposal, _State
@@ -66,6 +67,7 @@ class _Search:
         """Keep ``plan`` if it beats the incumbent."""
         if plan is not None and (self.incumbent is None or _key(plan) < _key(self.incumbent)):
             self.incumbent, self.incumbent_exact = plan, outcome == "optimal"
+            progress.report("milp", best=plan.J_rho, period=plan.period)
 
 
 def _key(plan: Plan) -> tuple[float, int, int]:

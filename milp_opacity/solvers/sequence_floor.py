@@ -164,6 +164,8 @@ def set_relaxation(instance: Instance, *, solver: str, time_limit: float | None,
     out.stats["time"] = round(time.perf_counter() - t0, 3)
     log.info("set relaxation: %s (%.2f s)", out.stats.get("outcome"), out.stats["time"])
     if out.result is not None:
+        if out.result.plan is not None:  # the relaxation's answer is a plan of this model
+            progress.report("set relaxation", best=out.result.plan.J_rho, bound=out.result.bound)
         out.result.stats["set_relaxation"] = out.stats
         out.result.wall_time = time.perf_counter() - t0
         out.result.settle_scope()

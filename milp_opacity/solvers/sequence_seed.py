@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from milp_opacity import progress
 from milp_opacity.certify.checker import certify
 from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.plan_builder import plan_key
@@ -78,7 +79,9 @@ def offer_reference_seed(instance: Instance, seed: Plan | None, seed_from: str, 
     no search, ``None`` stats, when ``seed`` already sits at the global lower bound ``floor``: no plan beats its J)."""
     if seed is not None and floor is not None and seed.J_rho <= floor:
         return seed, seed_from, None
+    progress.report("reference seed", best=None if seed is None else seed.J_rho)
     found = reference_seed(instance, time_limit, t_start)
     if better_seed(instance, seed, found.plan, max_period):
+        progress.report("reference seed", best=found.plan.J_rho, period=found.plan.period)
         return found.plan, SEED_FROM, found.stats
     return seed, seed_from, found.stats
