@@ -273,6 +273,13 @@ def cmd_info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_schema(args: argparse.Namespace) -> int:
+    from milp_opacity.schema import instance_schema
+
+    sys.stdout.write(json.dumps(instance_schema(), indent=2, ensure_ascii=False) + "\n")
+    return EXIT_OK
+
+
 def cmd_methods(args: argparse.Namespace) -> int:
     from milp_opacity.solvers import registry
 
@@ -380,6 +387,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("methods", help="list the registered methods and their options")
     common(p, "print the list as JSON")
     p.set_defaults(func=cmd_methods)
+
+    p = sub.add_parser("schema", help="print the JSON Schema (draft 2020-12) of the instance file format",
+                       description="Print the JSON Schema of the instance file format (docs/instance_format.md): "
+                                   "keys and value types; the loader checks the rest.")
+    p.set_defaults(func=cmd_schema)
     add_commands(sub, common)  # waypoints, export, compare (milp_opacity.commands)
     return parser
 
