@@ -10,6 +10,13 @@
 * :mod:`~milp_opacity.viz.dot`: DOT text of all of them, SVG/PNG where Graphviz exists.
 """
 
+try:
+    import matplotlib  # noqa: F401  (the drawings need it; a missing one must say which extra brings it)
+except ImportError as exc:
+    raise ImportError(
+        "milp_opacity.viz needs matplotlib, an optional dependency: install it with "
+        "pip install 'milp_opacity[viz]' (or pip install matplotlib)", name="matplotlib") from exc
+
 from milp_opacity.viz.automata import draw_buchi, draw_digraph, draw_product, draw_synthesizer, draw_word_product
 from milp_opacity.viz.dot import (
     GraphvizNotFoundError,
