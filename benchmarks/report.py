@@ -332,6 +332,26 @@ def _null_formatter() -> Any:
     return NullFormatter()
 
 
+# Every family keeps one colour and one marker in every plot and suite (a family's points are recognisable across
+# figures, and no two families share a pair): family i of this list gets colour C(i mod 10) and marker i mod 11
+# (10 and 11 are coprime, so the first 110 pairs differ). Families not listed follow, in name order.
+FAMILY_ORDER = ("case_chain", "case_copies", "grid", "road", "random",
+                "case_chain_seq", "case_copies_seq", "grid_seq", "road_seq",
+                "gridmap_close", "gridmap_far", "gridmap_random", "gridmap_spur",
+                "gridmap6_close", "gridmap6_far", "gridmap6_random", "gridmap6_spur",
+                "roadmap_far", "roadmap_random", "gridmap", "roadmap", "roadmap6_far", "roadmap6_random")
+_MARKERS = "osD^vP*XpH<"
+_COLOURS = tuple(f"C{i}" for i in range(10))
+
+
+def family_style(families: Iterable[str]) -> dict[str, dict[str, str]]:
+    """The fixed colour and marker of each family (see ``FAMILY_ORDER``)."""
+    extra = sorted(set(families) - set(FAMILY_ORDER))
+    index = {f: i for i, f in enumerate(FAMILY_ORDER + tuple(extra))}
+    return {f: {"color": _COLOURS[index[f] % len(_COLOURS)], "marker": _MARKERS[index[f] % len(_MARKERS)]}
+            for f in families}
+
+
 def _series_style(series: list[str]) -> dict[str, dict[str, Any]]:
     markers = "osD^vP*X"
     return {s: {"marker": markers[i % len(markers)], "color": f"C{i}"} for i, s in enumerate(sorted(series))}
@@ -344,7 +364,7 @@ def plot_time_vs_size(runs: list[Run], path: Path, title: str) -> None:
     style = _series_style(list({r.series for r in runs}))
     ncol = min(2, len(fams))
     nrow = math.ceil(len(fams) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(6 * ncol, 4 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6 * ncol, 4 * nrow), squeeze=False, layout="constrained")
     for ax, fam in zip(axes.flat, fams):
         rs = [r for r in runs if r["family"] == fam and r["status"] != "skipped"]
         for s in sorted({r.series for r in rs}):
@@ -374,8 +394,7 @@ def plot_time_vs_size(runs: list[Run], path: Path, title: str) -> None:
     for ax in list(axes.flat)[len(fams):]:
         ax.axis("off")
     fig.suptitle(title + "\nfilled: solved within the limit; hollow: not solved; one line per seed; grey: time limit",
-                 fontsize=10)
-    fig.tight_layout()
+                 fontsize=10)  # (constrained layout keeps the panels below it)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -383,16 +402,18 @@ def plot_time_vs_size(runs: list[Run], path: Path, title: str) -> None:
 def plot_price_of_opacity(runs: list[Run], path: Path) -> None:
     """Price of opacity J_ρ/J* of the MILP-proven optima vs TS states, per family."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     fams = sorted({r["family"] for r in runs})
+    style = family_style(fams)
     best: dict[tuple[str, int, int], Run] = {}
     for r in runs:  # one point per instance, from a MILP proof (enumeration's "optimal" is not a proof)
         if r["method"] == "milp" and r.solved and r["status"] in ("optimal", "optimal_within_bounds") and r.num("price_of_opacity"):
             best.setdefault(r.instance_key, r)
-    for i, fam in enumerate(fams):
+    for fam in fams:
         pts = sorted((r.num("ts_states") or 0, r.num("price_of_opacity") or 0) for k, r in best.items() if k[0] == fam)
         if pts:
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="osD^v"[i % 5], label=fam, color=f"C{i}")
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], label=fam, ls="none", alpha=0.8,
+                    **style[fam])  # one point per instance: a line would join seeds of one size into spikes
     _log_x(ax)
     ax.set_xlabel("TS states")
     ax.set_ylabel("price of opacity J_ρ / J*")
@@ -400,7 +421,6 @@ def plot_price_of_opacity(runs: list[Run], path: Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("Price of opacity of the optima the MILP proved (global or within max_period)", fontsize=10)
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -408,7 +428,7 @@ def plot_price_of_opacity(runs: list[Run], path: Path) -> None:
 def plot_fraction_solved(runs: list[Run], path: Path, title: str) -> None:
     """Fraction of a series' runs solved within t seconds, for t up to the limit (a cactus/performance profile)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     series = sorted({r.series for r in runs})
     style = _series_style(series)
     tmax = max((r.num("time_limit") or 0 for r in runs), default=60) or 60
@@ -426,7 +446,6 @@ def plot_fraction_solved(runs: list[Run], path: Path, title: str) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -459,7 +478,7 @@ def render(runs: list[Run], out_dir: Path, plots: bool = True, new: str = NEW_DE
               _fmt(d["max_solved_time"])] for d in largest]) + "\n")
         tgt = target_table(rs)
         if tgt:
-            parts.append("### MILP vs enumeration: size reach (issue 4's target is a ratio ≥ 10)\n")
+            parts.append("### MILP vs enumeration: size reach (the target is a ratio ≥ 10)\n")
             parts.append("TS states of the largest instance each method solves within the limit, per family and "
                          "seed. A `+` marks a method that solved every size tried (its reach is a lower bound).\n")
             parts.append(_table(
