@@ -89,7 +89,7 @@ def lexicographic_search(run: StationRun, segs: SegmentGraph, prefixes: Any, obs
                 run.levels.append(level)
                 ls = searches[lam] = LevelSearch(level, rl, sets)
             if not ls.done:
-                progress.report("stations", best=run.incumbent.J_rho, bound=lam, level=run.horizon, J=lam)
+                progress.report("stations", best=run.incumbent.J_rho, bound=lam, level=run.horizon)
                 search_level(run, ls)
                 if run.stopped is not None:
                     return
