@@ -10,6 +10,8 @@ the CLI's live progress line::
     with progress.listen(lambda ev: print(ev.line())):
         mo.solve(inst)
 
+or :func:`show` for the CLI's own display (a tqdm bar on a terminal or in a notebook).
+
 Every event is also logged at DEBUG under ``milp_opacity.progress``.
 
 What ``best`` may show: only the ``J_rho`` of a certified plan of the problem being
@@ -123,3 +125,17 @@ def relaxation(phase: str) -> Iterator[None]:
         yield
     finally:
         _relaxed.reset(token)
+
+
+@contextlib.contextmanager
+def show(stream: Any = None) -> Iterator[None]:
+    """The CLI's live display for solves inside the block: a tqdm status bar on a terminal or in a Jupyter
+    notebook, one plain line per change on any other stream (``stream``: default stderr)."""
+    from milp_opacity.logsetup import ProgressLine  # (it imports this module)
+
+    line = ProgressLine(stream)
+    try:
+        with listen(line):
+            yield
+    finally:
+        line.close()

@@ -103,3 +103,12 @@ def test_no_events_no_bar() -> None:
     out = io.StringIO()
     ProgressLine(out, bar=True).close()
     assert out.getvalue() == ""
+
+
+def test_show_gives_the_display_to_any_caller() -> None:
+    out = io.StringIO()
+    with progress.show(out):
+        mo.solve(_set_case_study(), "milp", price_of_opacity=False)
+    lines = out.getvalue().splitlines()
+    assert lines and all(x.startswith("progress: stations | ") for x in lines), lines
+    assert "best J 4" in lines[-1]
