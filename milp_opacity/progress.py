@@ -81,6 +81,7 @@ Listener = Callable[[Progress], None]
 _listeners: ContextVar[tuple[Listener, ...]] = ContextVar("milp_opacity_progress_listeners", default=())
 _started: ContextVar[float | None] = ContextVar("milp_opacity_progress_started", default=None)
 _relaxed: ContextVar[str | None] = ContextVar("milp_opacity_progress_relaxation", default=None)
+_QUIET = "\0quiet"  # (a phase no engine names: inside quiet(), nothing is reported)
 
 
 def report(phase: str, *, best: float | None = None, bound: float | None = None, **detail: Any) -> None:
@@ -90,6 +91,8 @@ def report(phase: str, *, best: float | None = None, bound: float | None = None,
         return
     t0 = _started.get()
     relaxed = _relaxed.get()
+    if relaxed == _QUIET:
+        return
     if relaxed is not None:  # a relaxation's plan is no plan of the problem: its J is not "best"
         phase, best = relaxed, None
     event = Progress(phase, best, bound, detail, 0.0 if t0 is None else time.perf_counter() - t0)
@@ -120,7 +123,7 @@ def relaxation(phase: str) -> Iterator[None]:
     For an engine run on a relaxation of the problem being solved (its incumbents are
     plans of the relaxation only; its lower bounds hold for the problem too).
     """
-    token = _relaxed.set(phase)
+    token = _relaxed.set(_QUIET if _relaxed.get() == _QUIET else phase)  # (inside quiet(): still nothing)
     try:
         yield
     finally:
@@ -139,3 +142,14 @@ def show(stream: Any = None) -> Iterator[None]:
             yield
     finally:
         line.close()
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Report nothing from inside the block: for a sub-problem an engine solves (e.g. one decoy question), whose
+    iteration counts and plans are not the engine's."""
+    token = _relaxed.set(_QUIET)
+    try:
+        yield
+    finally:
+        _relaxed.reset(token)

@@ -112,3 +112,24 @@ def test_show_gives_the_display_to_any_caller() -> None:
     lines = out.getvalue().splitlines()
     assert lines and all(x.startswith("progress: stations | ") for x in lines), lines
     assert "best J 4" in lines[-1]
+
+
+def test_quiet_reports_nothing_even_from_a_relaxation_inside() -> None:
+    events: list[progress.Progress] = []
+    with progress.listen(events.append):
+        with progress.quiet():
+            progress.report("milp", iteration=2)
+            with progress.relaxation("set relaxation"):
+                progress.report("stations", bound=1)
+        progress.report("milp", iteration=7)
+    assert [(e.phase, e.detail) for e in events] == [("milp", {"iteration": 7})]
+
+
+@pytest.mark.slow  # about 2 s
+def test_the_engines_iterations_count_up_without_a_sub_problems() -> None:
+    """The decoy oracle's own MILP loop is a sub-problem: its iteration counts must not show as the engine's."""
+    events: list[progress.Progress] = []
+    with progress.listen(events.append):
+        mo.solve(_sequence_case_study(), "milp", price_of_opacity=False, set_relaxation=False, reference_seed=False)
+    its = [e.detail["iteration"] for e in events if "iteration" in e.detail]
+    assert its and its == sorted(its), its

@@ -14,6 +14,7 @@ from typing import Any
 
 import pyomo.environ as pyo
 
+from milp_opacity import progress
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
@@ -239,8 +240,9 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
         if run == "xi" and period <= p_z <= top:
             add_period_nogood(model, run, z)
     sub.build_time += time.perf_counter() - tb
-    outcome, plan = _cut_loop(inst, prod, model, mmap, graphs, opt, solver, sub, verbose, t_start, time_limit,
-                              max_iterations, decode_budget, split=True)
+    with progress.quiet():  # a sub-problem's iterations are not the engine's (they would reset its counters)
+        outcome, plan = _cut_loop(inst, prod, model, mmap, graphs, opt, solver, sub, verbose, t_start, time_limit,
+                                  max_iterations, decode_budget, split=True)
     if plan is not None and outcome != "optimal" and plan.period != period:
         outcome, plan = "time_limit", None  # a decoy, but not proven least: nothing below it is refuted
     scope = "E free" if observed is None else "E fixed"
