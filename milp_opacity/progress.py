@@ -43,7 +43,8 @@ class Progress:
     none yet, or not known to the caller); never a relaxation's value;
     ``bound``: a proven lower bound on the optimal J_rho, among the plans with period at most
     ``detail["level"]`` where the event names a level (``None``: not known);
-    ``detail``: engine-specific numbers such as ``level`` (the period bound being searched),
+    ``detail``: engine-specific numbers such as ``level`` (the period bound being searched), ``period`` (that of
+    the plan ``best``),
     ``iteration`` and ``cuts``; ``elapsed``: seconds since the outermost :func:`listen`.
     """
 
@@ -93,8 +94,9 @@ def report(phase: str, *, best: float | None = None, bound: float | None = None,
     relaxed = _relaxed.get()
     if relaxed == _QUIET:
         return
-    if relaxed is not None:  # a relaxation's plan is no plan of the problem: its J is not "best"
+    if relaxed is not None:  # a relaxation's plan is no plan of the problem: its J is not "best", nor its period
         phase, best = relaxed, None
+        detail.pop("period", None)
     event = Progress(phase, best, bound, detail, 0.0 if t0 is None else time.perf_counter() - t0)
     log.debug("%s", event.line())
     for listener in listeners:

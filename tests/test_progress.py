@@ -61,7 +61,7 @@ def test_relaxation_drops_best_and_keeps_bound() -> None:
     events: list[progress.Progress] = []
     with progress.listen(events.append):
         with progress.relaxation("set relaxation"):
-            progress.report("stations", best=2, bound=1, level=4)
+            progress.report("stations", best=2, bound=1, level=4, period=6)
         progress.report("milp", best=5, bound=3)
     assert [(e.phase, e.best, e.bound) for e in events] == [("set relaxation", None, 1), ("milp", 5, 3)]
     assert events[0].detail == {"level": 4}
