@@ -51,7 +51,7 @@ def documented_rows() -> list[Row]:
 
 
 ROWS = documented_rows()
-SLOW_SECONDS = 1.0  # a documented wall time above this runs as a slow test (grid_seq: minutes)
+SLOW_SECONDS = 0.5  # a documented wall time above this runs as a slow test (grid_seq: minutes)
 
 
 def test_the_table_lists_every_model_once() -> None:
