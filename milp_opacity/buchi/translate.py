@@ -17,8 +17,11 @@ included (the same words as a formula's).
 from __future__ import annotations
 
 import hashlib
-import multiprocessing
 import re
+import subprocess
+import sys
+import threading
+from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -184,14 +187,29 @@ def letter_bdd(aut: spot.twa_graph, aps: Sequence[str], aps_true: frozenset[str]
 
 
 _HOA_TOKEN = re.compile(r"^\[hoa:([0-9a-f]{16})\] & (.*)$", re.S)
-_HOA: dict[str, str] = {}  # key -> HOA text of the automata named in mission texts
+HOA_KEEP = 256
+"""HOA automata remembered for mission texts, least recently named dropped first (a service loads many instances)."""
+_HOA: OrderedDict[str, str] = OrderedDict()  # key -> HOA text of the automata named in mission texts
+_HOA_LOCK = threading.Lock()
 
 
 def hoa_token(text: str) -> str:
-    """The conjunct that names an HOA automaton inside a mission text (registers it on the way)."""
+    """The conjunct that names an HOA automaton inside a mission text (registers it on the way).
+
+    ``Instance.mission`` calls this each time it is read, so an instance in use keeps its
+    automaton registered however many others came and went since."""
     key = hashlib.sha256(text.encode()).hexdigest()[:16]
-    _HOA.setdefault(key, text)
+    with _HOA_LOCK:
+        _HOA[key] = text
+        _HOA.move_to_end(key)
+        while len(_HOA) > HOA_KEEP:
+            _HOA.popitem(last=False)
     return f"[hoa:{key}]"
+
+
+def _hoa_text(key: str) -> str | None:
+    with _HOA_LOCK:
+        return _HOA.get(key)
 
 
 def _parse_hoa(text: str) -> spot.twa_graph:
@@ -224,47 +242,46 @@ def _mission_automaton(formula_text: str) -> spot.twa_graph:
     ltl = m.group(2) if m else formula_text
     aut = _translate(parse_formula(ltl), ltl)
     if m:
-        text = _HOA.get(m.group(1))
+        text = _hoa_text(m.group(1))
         if text is None:
-            raise FormulaError(f"mission {formula_text!r} names an HOA automaton this process has not loaded")
+            raise FormulaError(f"mission {formula_text!r} names an HOA automaton this process has not loaded "
+                               "(or has dropped since: read the instance's mission again)")
         aut = spot.postprocess(spot.product(_parse_hoa(text), aut), *TRANSLATION)
         limits.current().check("automaton translation")
     return aut
 
 
+_CHILD = ("import sys, spot; sys.stdout.write(spot.translate(spot.formula(sys.stdin.read()), *sys.argv[1:])"
+          ".to_str('hoa'))")
+"""The translating subprocess: the formula on stdin, Spot's options as arguments, the automaton in HOA on stdout."""
+
+
 def _translate(f: spot.formula, text: str) -> spot.twa_graph:
     """Spot's translation, within the current deadline (:mod:`milp_opacity.limits`).
 
-    Spot cannot be interrupted, so a large formula under a deadline is translated in a
-    forked child that is killed when the deadline passes (the automaton comes back as
-    HOA text); small formulas, or no deadline, translate in-process.
+    Spot cannot be interrupted (and holds the GIL while it works), so a large formula under
+    a deadline is translated by a fresh Python subprocess (no fork: safe with threads, and the
+    same on Windows and macOS) that is killed when the deadline passes; the automaton comes
+    back as HOA text.  Small formulas, or no deadline, translate in-process.
     """
     deadline = limits.current()
     deadline.check("automaton translation")
     if deadline.at is None or spot.length(f) <= SMALL_FORMULA:
         return spot.translate(f, *TRANSLATION)
-    ctx = multiprocessing.get_context("fork")
-    receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_translate_child, args=(text, send), daemon=True)  # text: str(f) prints V bare
-    child.start()
-    send.close()
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, *TRANSLATION], stdin=subprocess.PIPE,  # noqa: S603
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        if not receive.poll(deadline.left()):
-            raise limits.TimeLimitReached("automaton translation")
-        text = receive.recv()
-    except EOFError:
-        raise FormulaError(f"Spot's translation of {str(f)[:200]!r} failed (the translating process died)") from None
+        out, err = proc.communicate(text, timeout=deadline.left())  # text: str(f) prints V bare
+    except subprocess.TimeoutExpired:
+        raise limits.TimeLimitReached("automaton translation") from None
     finally:
-        receive.close()
-        if child.is_alive():
-            child.kill()
-        child.join()
-    return spot.automaton(text)
-
-
-def _translate_child(text: str, send: Any) -> None:
-    send.send(spot.translate(spot.formula(text), *TRANSLATION).to_str("hoa"))
-    send.close()
+        if proc.poll() is None:  # out of time, or interrupted: the translation goes with us
+            proc.kill()
+            proc.communicate()
+    if proc.returncode != 0 or not out.startswith("HOA:"):
+        why = (err.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
+        raise FormulaError(f"Spot's translation of {str(f)[:200]!r} failed in the translating process: {why[:300]}")
+    return spot.automaton(out)
 
 
 @lru_cache(maxsize=256)
@@ -285,7 +302,7 @@ def accepts_lasso(formula_text: str, prefix: Sequence[frozenset[str]], loop: Seq
     return _accepts(formula_text, tuple(prefix), tuple(loop))
 
 
-@lru_cache(maxsize=100_000)
+@lru_cache(maxsize=16_384)
 def _accepts(formula_text: str, prefix: tuple[frozenset[str], ...], loop: tuple[frozenset[str], ...]) -> bool:
     b = buchi(formula_text)
     word = spot.twa_word(b.aut.get_dict())
@@ -297,3 +314,11 @@ def _accepts(formula_text: str, prefix: tuple[frozenset[str], ...], loop: tuple[
                 bdd = bdds[letter] = letter_bdd(b.aut, b.aps, letter)
             part.append(bdd)
     return bool(b.aut.intersects(word.as_automaton()))
+
+
+def clear_caches() -> None:
+    """Forget every parsed formula, translated automaton, lasso verdict and registered HOA automaton."""
+    for cached in (parse_formula, ap_text, buchi, _accepts):
+        cached.cache_clear()
+    with _HOA_LOCK:
+        _HOA.clear()

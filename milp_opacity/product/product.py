@@ -155,11 +155,12 @@ def accepting_cycle_components(adj: csr_matrix, accepting: np.ndarray) -> np.nda
 
 
 def build_product(instance: Instance, formula: str) -> Product:
-    """``T × B(formula)``, reachable part, cached on the instance (solvers and the checker share it)."""
-    key = f"product:{formula}"
-    cached = instance._cache.get(key)
-    if cached is not None:
-        return cached  # type: ignore[return-value]
+    """``T × B(formula)``, reachable part, cached on the instance (solvers and the checker share it; built once
+    when several threads ask)."""
+    return instance.cached(f"product:{formula}", lambda: _explore(instance, formula))  # type: ignore[no-any-return]
+
+
+def _explore(instance: Instance, formula: str) -> Product:
     aut = buchi(formula)
     nodes: list[tuple[str, int]] = []
     index: dict[tuple[str, int], int] = {}
@@ -194,6 +195,4 @@ def build_product(instance: Instance, formula: str) -> Product:
     while len(succ) < len(nodes):
         succ.append([])
     acc = frozenset(v for v, (_, b) in enumerate(nodes) if b in aut.accepting)
-    prod = Product(instance, aut, nodes, index, initial, succ, acc)
-    instance._cache[key] = prod
-    return prod
+    return Product(instance, aut, nodes, index, initial, succ, acc)

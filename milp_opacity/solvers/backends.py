@@ -17,6 +17,7 @@ import math
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -77,6 +78,13 @@ class SolveOutcome:
     log: str
 
 
+SOLVE_LOCK = threading.RLock()
+"""One backend call at a time per process.  Pyomo's output capture (``capture_output``/``TeeStream``, used by appsi's
+HiGHS interface around every transfer and solve) redirects the process-wide ``sys.stdout``/``sys.stderr`` and file
+descriptors 1 and 2, and HiGHS keeps one thread scheduler per process: four threads solving at once deadlocked in
+TeeStream's reader threads or died of its exceptions.  Building models, products and plans stays parallel; waiting
+for the lock comes off the waiting solve's time limit."""
+
 _HIGHS_SCHEDULER: list[int | None] = []  # thread count HiGHS's process-wide scheduler was started with
 
 
@@ -122,8 +130,7 @@ def make_solver(name: str, *, time_limit: float | None, mip_gap: float, threads:
             opt.config.time_limit = time_limit
         if threads:
             hopts["threads"] = threads
-        _highs_thread_scheduler(threads)
-        opt.highs_options = hopts
+        opt.highs_options = hopts  # the scheduler is (re)started under SOLVE_LOCK, right before the solve
         # Re-solves fix and unfix variables (the multiplicity split, oracle models).  By default
         # appsi treats a fixed variable as a parameter and rebuilds every constraint that holds
         # it on each change: ~3.4 s per re-solve of a 33k-row master (road n=96), mostly row
@@ -197,7 +204,10 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
         return SolveOutcome("time_limit", None, None, None, f"not handed to HiGHS: a model built in {built:.1f} s takes "
                             f"about {(build_budget.TRANSFER_FACTOR - 1) * built:.0f} s to transfer, {left:.0f} s left")
     t0 = time.perf_counter()
-    with _private_tempdir(active=name != "highs"):
+    with SOLVE_LOCK, _private_tempdir(active=name != "highs"):
+        if left is not None:  # the time spent waiting for another thread's solve counts
+            left = max(0.01, left - (time.perf_counter() - t0))
+        t0 = time.perf_counter()
         try:
             res = _call_backend(opt, name, model, verbose, left)
         except subprocess.TimeoutExpired:  # the backend ignored its own limit: Pyomo killed it
@@ -209,7 +219,8 @@ def run_solver(opt: Any, name: str, model: pyo.ConcreteModel, *, verbose: bool, 
             late = left is not None and time.perf_counter() - t0 >= 0.95 * left  # GLPK exits non-zero at its limit
             return SolveOutcome("time_limit" if late else "error", None, None, None, why)
     limits.stop_if_interrupted()  # HiGHS turns a SIGINT into an error status
-    return _outcome(res, opt, name, model, left, time.perf_counter() - t0)
+    with SOLVE_LOCK:  # loading the solution quiets Pyomo's process-wide logger
+        return _outcome(res, opt, name, model, left, time.perf_counter() - t0)
 
 
 PRESOLVE_NNZ_PER_SECOND = 40_000
@@ -219,6 +230,7 @@ PRESOLVE_NNZ_PER_SECOND = 40_000
 
 def _call_backend(opt: Any, name: str, model: pyo.ConcreteModel, verbose: bool, left: float | None) -> Any:
     if name == "highs":
+        _highs_thread_scheduler(opt.highs_options.get("threads"))  # under SOLVE_LOCK: no solve is running
         # the legacy appsi interface resets config.time_limit from its own `timelimit` argument
         opt.config.log_level = _log_level(verbose)
         if left is None or getattr(opt, "_model", None) is model:

@@ -295,10 +295,10 @@ def build_synthesizer(instance: Instance, gamma: str) -> Synthesizer:
     if gamma not in instance.decoys:  # type: ignore[operator]
         raise OptionError(f"gamma {gamma!r} is not a decoy candidate of the instance; candidates: "
                           + ", ".join(instance.decoys))  # type: ignore[arg-type]
-    key = f"synthesizer:{gamma}"
-    cached = instance._cache.get(key)
-    if cached is not None:
-        return cached  # type: ignore[no-any-return]
+    return instance.cached(f"synthesizer:{gamma}", lambda: _explore(instance, gamma))  # type: ignore[no-any-return]
+
+
+def _explore(instance: Instance, gamma: str) -> Synthesizer:
     product = build_product(instance, instance.decoy_mission(gamma))
     observed = [instance.observed(q) for q, _ in product.nodes]
     pi = instance.optimize
@@ -344,6 +344,4 @@ def build_synthesizer(instance: Instance, gamma: str) -> Synthesizer:
         assert len(yz) == i, "Y-states are expanded in index order"
         yz.append(z_index[z])
         yz_tr.append(trans)
-    synth = Synthesizer(instance, gamma, product, y_states, y_letters, z_states, initial, yz, zy, yz_tr, zy_tr)
-    instance._cache[key] = synth
-    return synth
+    return Synthesizer(instance, gamma, product, y_states, y_letters, z_states, initial, yz, zy, yz_tr, zy_tr)

@@ -14,7 +14,8 @@ import json
 import math
 import numbers
 import reprlib
-from collections.abc import Iterable, Mapping
+import threading
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -28,6 +29,9 @@ _MISSION_FIELDS = frozenset({"observation", "formula", "optimize", "decoys"})
 """Fields :meth:`Instance.with_options` may change without validating the states and edges again."""
 _MAP_CACHES = frozenset({"succ", "observed"})
 """Cache entries that depend on the map and ``observable`` only: :meth:`Instance.with_options` keeps them."""
+_PLAIN = (str, int, float, bool, dict, list, tuple, frozenset, type(None))
+"""Cache values a pickle or a deep copy keeps (metadata, hashes, adjacency); built objects (products, synthesizers:
+Spot automata inside) are dropped and rebuilt on first use."""
 
 
 def _short(value: Any) -> str:
@@ -122,6 +126,33 @@ class Instance:
     node_ids: Mapping[Any, Any] | None = None  # state -> the original (non-string) node id, e.g. a grid (i, j)
     mission_hoa: str | None = None  # an automaton for φ in HOA (conjoined with `formula`); see buchi.translate
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+    _lock: threading.RLock = field(default_factory=threading.RLock, init=False, repr=False, compare=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickles and deep copies (worker pools, services) carry the problem, never its built products."""
+        state = dict(self.__dict__)
+        state.pop("_lock", None)
+        state["_cache"] = {k: v for k, v in self._cache.items() if isinstance(v, _PLAIN)}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.RLock()
+
+    def cached(self, key: str, build: Callable[[], Any]) -> Any:
+        """The cache entry ``key``, built by ``build()`` once even when several threads solve this instance."""
+        got = self._cache.get(key)
+        if got is None:
+            with self._lock:
+                got = self._cache.get(key)
+                if got is None:
+                    got = self._cache[key] = build()
+        return got
+
+    def clear_cache(self) -> None:
+        """Drop what solves built on this instance (products, synthesizers); the file's metadata stays."""
+        with self._lock:
+            self._cache = {k: v for k, v in self._cache.items() if isinstance(v, _PLAIN)}
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -323,20 +354,20 @@ class Instance:
 
     @property
     def successors(self) -> Mapping[str, list[str]]:
-        succ = self._cache.get("succ")
-        if succ is None:
-            succ = {q: [] for q in self.states}
+        def build() -> dict[str, list[str]]:
+            succ: dict[str, list[str]] = {q: [] for q in self.states}
             for s, t in self.edges:  # type: ignore[union-attr]
                 succ[s].append(t)
-            self._cache["succ"] = succ
-        return succ
+            return succ
+
+        return self.cached("succ", build)  # type: ignore[no-any-return]
 
     def observed(self, q: str) -> frozenset[str]:
         """``L(q) ∩ Π_o``: what the intruder sees at q."""
         lab = self.states[q]  # type: ignore[index]
         memo = self._cache.get("observed")
         if memo is None:  # per label: a map's labels repeat, and products ask once per node
-            memo = self._cache["observed"] = {}
+            memo = self.cached("observed", dict)
         got = memo.get(lab)
         if got is None:
             got = memo[lab] = lab & self.observable  # type: ignore[operator]
