@@ -28,9 +28,27 @@ from milp_opacity.ts.io import load_instance, save_instance
 
 __version__ = "0.1.0"
 
+
+def clear_caches(*instances: Instance) -> None:
+    """Free the memory that solves keep for later ones: a long-running service calls this between jobs.
+
+    Clears the process-wide memos (parsed formulas, translated Büchi automata, lasso verdicts,
+    registered HOA automata, weight-set splits) and, for each instance given, the products and
+    synthesizers built on it (:meth:`Instance.clear_cache`).  Everything is rebuilt on the next
+    solve that needs it; results do not change.
+    """
+    from milp_opacity.buchi import translate
+    from milp_opacity.reduce import digraph
+
+    translate.clear_caches()
+    digraph.clear_caches()
+    for instance in instances:
+        instance.clear_cache()
+
+
 __all__ = [
     "Certificate", "Failure", "certify", "FormulaError", "InstanceError", "InstanceFileError", "OpacityError",
     "OptionError", "PlanError", "SolverNotAvailableError", "UnknownMethodError", "UnsupportedError", "Lasso",
     "METHODS", "available_methods", "method_options", "solve", "Plan", "Result", "Status", "Termination",
-    "Instance", "load_instance", "save_instance", "__version__", "Waypoint", "waypoints",
+    "Instance", "load_instance", "save_instance", "__version__", "Waypoint", "waypoints", "clear_caches",
 ]

@@ -260,7 +260,7 @@ def _translate(f: spot.formula, text: str) -> spot.twa_graph:
     """Spot's translation, within the current deadline (:mod:`milp_opacity.limits`).
 
     Spot cannot be interrupted (and holds the GIL while it works), so a large formula under
-    a deadline is translated by a fresh Python subprocess (no fork: safe with threads, and the
+    a deadline is translated by a fresh Python subprocess (not forked: safe with threads, and the
     same on Windows and macOS) that is killed when the deadline passes; the automaton comes
     back as HOA text.  Small formulas, or no deadline, translate in-process.
     """

@@ -36,7 +36,7 @@ def realise(weights: UPSet, allow_zero: bool = False) -> tuple[list[int], int, l
     return list(plain), p, list(exits)
 
 
-@lru_cache(maxsize=65536)
+@lru_cache(maxsize=16_384)
 def _realise(weights: UPSet, allow_zero: bool = False) -> tuple[tuple[int, ...], int, tuple[int, ...]]:
     """Split a weight set into plain weights, a gadget loop ``p`` and gadget exit weights ``t_r - 1``.
 
@@ -58,6 +58,11 @@ def _realise(weights: UPSet, allow_zero: bool = False) -> tuple[tuple[int, ...],
             t += p
         exits.append(t - 1)
     return tuple(sorted(plain)), p, tuple(exits)
+
+
+def clear_caches() -> None:
+    """Forget the weight-set splits :func:`realise` remembers."""
+    _realise.cache_clear()
 
 
 class WeightedDigraph:
