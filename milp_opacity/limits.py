@@ -108,8 +108,8 @@ def stop_if_interrupted() -> None:
     swallowed or turned into an error status), :class:`TimeLimitReached` if the :func:`watchdog` fired."""
     if _INTERRUPTED.is_set():
         raise KeyboardInterrupt
-    if _WATCHDOG_FIRED.is_set():
-        raise TimeLimitReached(WATCHDOG_PHASE)
+    if _WATCHDOG_FIRED.is_set() and threading.current_thread() is threading.main_thread():
+        raise TimeLimitReached(WATCHDOG_PHASE)  # the watchdog guards the main thread's solve only, not other threads
 
 
 @contextlib.contextmanager

@@ -132,3 +132,13 @@ def test_translation_in_a_subprocess_under_a_deadline() -> None:
     with limits.active(limits.Deadline.after(0.5)), pytest.raises(limits.TimeLimitReached):
         translate._translate(translate.parse_formula(slow), slow)
     assert time.monotonic() - t0 < 5
+
+
+def test_the_main_threads_watchdog_does_not_stop_other_threads(monkeypatch: pytest.MonkeyPatch) -> None:
+    fired = limits._WATCHDOG_FIRED
+    monkeypatch.setattr(limits, "_WATCHDOG_FIRED", type(fired)())
+    limits._WATCHDOG_FIRED.set()
+    with pytest.raises(limits.TimeLimitReached):
+        limits.stop_if_interrupted()
+    with ThreadPoolExecutor(1) as pool:
+        assert pool.submit(limits.stop_if_interrupted).result() is None
