@@ -121,7 +121,7 @@ def test_no_fork_in_the_library() -> None:
 
 
 def test_translation_in_a_subprocess_under_a_deadline() -> None:
-    text = "X" * 50 + " a & GF b"
+    text = "X" * 50 + ' "zoné" & GF b'  # a proposition name outside ASCII crosses the pipe too
     f = translate.parse_formula(text)
     assert spot.length(f) > translate.SMALL_FORMULA  # takes the subprocess path
     with limits.active(limits.Deadline.after(60)):

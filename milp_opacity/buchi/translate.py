@@ -251,8 +251,8 @@ def _mission_automaton(formula_text: str) -> spot.twa_graph:
     return aut
 
 
-_CHILD = ("import sys, spot; sys.stdout.write(spot.translate(spot.formula(sys.stdin.read()), *sys.argv[1:])"
-          ".to_str('hoa'))")
+_CHILD = ("import sys, spot; f = spot.formula(sys.stdin.buffer.read().decode('utf-8')); "
+          "sys.stdout.buffer.write(spot.translate(f, *sys.argv[1:]).to_str('hoa').encode('utf-8'))")
 """The translating subprocess: the formula on stdin, Spot's options as arguments, the automaton in HOA on stdout."""
 
 
@@ -269,7 +269,7 @@ def _translate(f: spot.formula, text: str) -> spot.twa_graph:
     if deadline.at is None or spot.length(f) <= SMALL_FORMULA:
         return spot.translate(f, *TRANSLATION)
     proc = subprocess.Popen([sys.executable, "-c", _CHILD, *TRANSLATION], stdin=subprocess.PIPE,  # noqa: S603
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, encoding="utf-8", errors="replace")
     try:
         out, err = proc.communicate(text, timeout=deadline.left())  # text: str(f) prints V bare
     except subprocess.TimeoutExpired:
