@@ -132,7 +132,9 @@ class Instance:
         """Pickles and deep copies (worker pools, services) carry the problem, never its built products."""
         state = dict(self.__dict__)
         state.pop("_lock", None)
-        state["_cache"] = {k: v for k, v in self._cache.items() if isinstance(v, _PLAIN)}
+        # snapshots (dict() is atomic): other threads may be adding entries, to the memo of `observed` too
+        state["_cache"] = {k: dict(v) if isinstance(v, dict) else v for k, v in dict(self._cache).items()
+                           if isinstance(v, _PLAIN)}
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -152,7 +154,7 @@ class Instance:
     def clear_cache(self) -> None:
         """Drop what solves built on this instance (products, synthesizers); the file's metadata stays."""
         with self._lock:
-            self._cache = {k: v for k, v in self._cache.items() if isinstance(v, _PLAIN)}
+            self._cache = {k: v for k, v in dict(self._cache).items() if isinstance(v, _PLAIN)}
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -495,7 +497,7 @@ class Instance:
         and their edges took seconds each time."""
         if changes and changes.keys() <= _MISSION_FIELDS:
             new = copy.copy(self)
-            new._cache = {k: v for k, v in self._cache.items() if k in _MAP_CACHES}  # the map's, not the mission's
+            new._cache = {k: v for k, v in dict(self._cache).items() if k in _MAP_CACHES}  # the map's, not the mission's
             for key, value in changes.items():
                 setattr(new, key, value)
             new._check_mission()
