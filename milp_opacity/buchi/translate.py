@@ -194,14 +194,34 @@ def hoa_token(text: str) -> str:
     return f"[hoa:{key}]"
 
 
+UNTRUSTED_PROPS = ("weak", "terminal", "very_weak", "inherently_weak", "stutter_invariant", "unambiguous",
+                   "semi_deterministic")
+"""Properties an HOA header may claim that Spot would trust unchecked (``trust_hoa``); a lying header once gave a
+wrong global answer.  They are parsed with ``trust_hoa=False`` and reset to "maybe" here, so Spot recomputes what it
+needs; ``deterministic`` and ``complete`` are checked by Spot's parser itself (a lie is a parse error)."""
+
+
 def _parse_hoa(text: str) -> spot.twa_graph:
+    """The automaton in ``text`` with no declared property trusted, existential (alternation removed exactly)."""
     if not isinstance(text, str) or not text.lstrip().startswith("HOA:"):
         raise FormulaError("mission_hoa: not an automaton in HOA format (the text must start with 'HOA: v1')")
     try:
-        return spot.automaton(text if text.endswith("\n") else text + "\n")
+        aut = spot.automaton(text if text.endswith("\n") else text + "\n", trust_hoa=False)
     except (RuntimeError, SyntaxError, OSError) as exc:
         msg = " ".join(str(exc).split())
         raise FormulaError(f"mission_hoa: Spot cannot read the HOA automaton: {msg}") from None
+    for prop in UNTRUSTED_PROPS:
+        getattr(aut, f"prop_{prop}")(spot.trival.maybe())
+    if not aut.is_existential():
+        try:
+            aut = spot.remove_alternation(aut)
+        except RuntimeError as exc:
+            msg = " ".join(str(exc).split())
+            raise FormulaError(
+                "mission_hoa: the automaton is alternating (universal branching) and Spot cannot remove the "
+                f"alternation exactly ({msg}); give a nondeterministic automaton (e.g. 'autfilt --gba') or one "
+                "with weak, Büchi or co-Büchi acceptance") from None
+    return aut
 
 
 def check_hoa(text: str, propositions: Iterable[str]) -> str:
@@ -212,6 +232,11 @@ def check_hoa(text: str, propositions: Iterable[str]) -> str:
     if unknown:
         raise FormulaError(f"mission_hoa: the automaton reads {unknown[0]!r}, which is not an atomic proposition "
                            f"of the instance; known propositions: {{{', '.join(sorted(known))}}}")
+    try:  # any acceptance must become Büchi now, not when a solver builds the product
+        spot.postprocess(aut, "Buchi", "state-based", "low")
+    except RuntimeError as exc:
+        msg = " ".join(str(exc).split())
+        raise FormulaError(f"mission_hoa: Spot cannot turn the automaton into a Büchi automaton: {msg}") from None
     return aut.to_str("hoa") + "\n"
 
 

@@ -13,10 +13,13 @@ caller when it has none.
 
 from __future__ import annotations
 
+import difflib
 import io
 import json
+import reprlib
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import networkx as nx
 
@@ -82,45 +85,76 @@ def write_node_link(instance: Instance, path: str | Path) -> None:
 
 
 # ---- reading ---------------------------------------------------------------------------
+# networkx's own readers merge what they cannot hold: parallel edges (the last weight wins), nodes 1 and "1"
+# (one state "1"), and an edge to an undeclared node adds that node.  Each is refused here, naming it.
+
+NODE_ID_KINDS = "strings, integers, or lists of them (a grid's [i, j])"
 
 
-def _names(value: Any) -> list[str]:
+def _names(value: Any) -> list[Any]:
+    """Proposition names: a list as is (checked by Instance), a comma-separated text split (names hold no comma)."""
     if value is None or value == "":
         return []
     if isinstance(value, str):
         return [x.strip() for x in value.split(",") if x.strip()]
-    return [str(x) for x in value]
+    return list(value) if isinstance(value, (list, tuple)) else [value]
 
 
-def _layout_from_graph(g: nx.Graph, source: str) -> dict[str, Any]:
-    from milp_opacity.ts.graphs import state_name
+def _node_id(raw: Any, source: str) -> Any:
+    """A node-link id as networkx reads it (lists become tuples); ids that do not round-trip are refused."""
+    if isinstance(raw, list):
+        return tuple(_node_id(x, source) for x in raw)
+    if isinstance(raw, str) or (isinstance(raw, int) and not isinstance(raw, bool)):
+        return raw
+    raise InstanceFileError(f"{source}: node id {_short(raw)} cannot be a state; node ids are {NODE_ID_KINDS}")
 
-    if g.is_multigraph():
-        g = nx.DiGraph(g) if g.is_directed() else nx.Graph(g)
+
+def _flag(data: dict[str, Any], key: str, default: bool, source: str) -> bool:
+    value = data.get(key, default)
+    if not isinstance(value, bool):
+        raise InstanceFileError(f"{source}: {key!r} is {_short(value)}; it must be true or false (a JSON "
+                                "boolean, not a string)")
+    return value
+
+
+def _layout(nodes: list[tuple[Any, dict[str, Any]]], edges: list[tuple[Any, Any, dict[str, Any]]],
+            directed: bool, attrs: dict[str, Any], source: str) -> dict[str, Any]:
+    """The instance-file layout of a graph given as declared nodes and edges (both checked, nothing merged)."""
+    from milp_opacity.ts.graphs import simple_edges, state_names
+
+    names = state_names([n for n, _ in nodes], source)
     states, pos, ids = {}, {}, {}
-    for n, data in g.nodes(data=True):
-        q = state_name(n)
+    for n, data in nodes:
+        q = names[n]
         states[q] = _names(data.get("aps"))
         xy = data.get("pos") or [data[k] for k in ("x", "y", "z") if k in data]
         if len(xy) >= 2:
             pos[q] = list(xy)
         if "node_id" in data:
             raw = data["node_id"]
-            ids[q] = json.loads(raw) if isinstance(raw, str) else raw
-    edges = []
-    for s, t, data in g.edges(data=True):
+            try:
+                ids[q] = json.loads(raw) if isinstance(raw, str) else raw
+            except ValueError:
+                raise InstanceFileError(f"{source}: node {q!r}: node_id {_short(raw)} is not JSON text") from None
+        elif not isinstance(n, str):
+            ids[q] = plain(n)
+    triples = []
+    for s, t, data in edges:
+        for end in (s, t):
+            if end not in names:
+                raise InstanceFileError(f"{source}: edge {_short(s)} -> {_short(t)}: {_short(end)} is not a declared "
+                                        f"node{_suggest(end, names)}; every edge end must be a declared node")
         if "weight" not in data:
-            raise InstanceFileError(f"{source}: edge {s} -> {t} has no 'weight' attribute; every edge needs one")
-        edges.append([state_name(s), state_name(t), data["weight"]])
-        if not g.is_directed() and s != t:
-            edges.append([state_name(t), state_name(s), data["weight"]])
-    out: dict[str, Any] = {"states": states, "edges": edges}
+            raise InstanceFileError(f"{source}: edge {names[s]} -> {names[t]} has no 'weight' attribute; every edge "
+                                    "needs one")
+        triples.append((names[s], names[t], data["weight"]))
+    out: dict[str, Any] = {"states": states, "edges": [list(e) for e in simple_edges(triples, directed, source)]}
     for k in SCALAR_ATTRS + ("name",):
-        if g.graph.get(k) not in (None, ""):
-            out[k] = g.graph[k]
+        if attrs.get(k) not in (None, ""):
+            out[k] = attrs[k]
     for k in LIST_ATTRS:
-        if k in g.graph:
-            out[k] = _names(g.graph[k])
+        if k in attrs:
+            out[k] = _names(attrs[k])
     if pos:
         out["pos"] = pos
     if ids:
@@ -128,12 +162,40 @@ def _layout_from_graph(g: nx.Graph, source: str) -> dict[str, Any]:
     return out
 
 
+def _short(value: Any) -> str:
+    return reprlib.repr(value)
+
+
+def _suggest(end: Any, names: dict[Any, str]) -> str:
+    if not isinstance(end, str):
+        return ""
+    close = difflib.get_close_matches(end, [n for n in names if isinstance(n, str)], n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _declared_graphml_nodes(text: str, source: str) -> list[str]:
+    """The ``<node id=...>`` elements in document order (networkx adds undeclared edge ends silently)."""
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as exc:
+        raise InstanceFileError(f"{source}: not a readable GraphML file: {exc}") from None
+    return [el.get("id", "") for el in root.iter() if el.tag == "node" or el.tag.endswith("}node")]
+
+
 def layout_from_graphml(text: str, source: str) -> dict[str, Any]:
     try:
-        g = nx.parse_graphml(text)
+        g = nx.parse_graphml(text, force_multigraph=True)  # every edge, parallel ones included
     except Exception as exc:  # networkx raises several types (XML errors, NetworkXError)
         raise InstanceFileError(f"{source}: not a readable GraphML file: {exc}") from None
-    return _layout_from_graph(g, source)
+    declared = _declared_graphml_nodes(text, source)
+    seen: set[str] = set()
+    for n in declared:
+        if n in seen:
+            raise InstanceFileError(f"{source}: node {n!r} is declared twice; each <node> id must be unique")
+        seen.add(n)
+    nodes = [(n, dict(g.nodes[n])) for n in declared if n in g]
+    edges = [(s, t, dict(d)) for s, t, d in g.edges(data=True)]
+    return _layout(nodes, edges, g.is_directed(), dict(g.graph), source)
 
 
 def is_node_link(data: Any) -> bool:
@@ -142,9 +204,27 @@ def is_node_link(data: Any) -> bool:
 
 
 def layout_from_node_link(data: dict[str, Any], source: str) -> dict[str, Any]:
-    key = "edges" if "edges" in data else "links"
-    try:
-        g = nx.node_link_graph(data, edges=key)
-    except Exception as exc:
-        raise InstanceFileError(f"{source}: not a readable node-link graph: {exc}") from None
-    return _layout_from_graph(g, source)
+    """Node-link JSON read directly (not through networkx, which merges parallel edges and ids 1 and "1")."""
+    directed = _flag(data, "directed", False, source)
+    _flag(data, "multigraph", False, source)
+    attrs = data.get("graph") or {}
+    if not isinstance(attrs, dict):
+        raise InstanceFileError(f"{source}: 'graph' must be a mapping of graph attributes")
+    nodes: list[tuple[Any, dict[str, Any]]] = []
+    seen: set[Any] = set()
+    for i, node in enumerate(data["nodes"]):
+        if not isinstance(node, dict) or "id" not in node:
+            raise InstanceFileError(f"{source}: node #{i} is {_short(node)}; each node is a mapping with an 'id'")
+        n = _node_id(node["id"], source)
+        if n in seen:
+            raise InstanceFileError(f"{source}: node {_short(node['id'])} is declared twice; each id must be unique")
+        seen.add(n)
+        nodes.append((n, {k: v for k, v in node.items() if k != "id"}))
+    edges = []
+    for i, edge in enumerate(data["edges"] if "edges" in data else data["links"]):
+        if not isinstance(edge, dict) or "source" not in edge or "target" not in edge:
+            raise InstanceFileError(f"{source}: edge #{i} is {_short(edge)}; each edge is a mapping with 'source', "
+                                    "'target' and 'weight'")
+        s, t = _node_id(edge["source"], source), _node_id(edge["target"], source)
+        edges.append((s, t, {k: v for k, v in edge.items() if k not in ("source", "target", "key")}))
+    return _layout(nodes, edges, directed, attrs, source)

@@ -15,10 +15,12 @@ from __future__ import annotations
 import csv
 import io
 import json
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
 from milp_opacity.errors import PlanError
+from milp_opacity.keywords import check_keywords
 from milp_opacity.runs.lasso import Lasso, canonical
 from milp_opacity.runs.semantics import period, run_prefix_cost, structural_problems, surveillance_cost
 from milp_opacity.solvers.result import Plan
@@ -65,10 +67,13 @@ def _run_of(plan: Plan | Lasso, run: str) -> Lasso:
     raise PlanError(f"run must be 'rho' or 'xi', got {run!r}")
 
 
-def waypoints(instance: Instance, plan: Plan | Lasso, *, periods: int = 1, run: str = "rho") -> list[Waypoint]:
+def waypoints(instance: Instance, plan: Plan | Lasso, *, periods: int = 1, run: str = "rho",
+              **unknown: Any) -> list[Waypoint]:
     """The schedule of ``run`` (``"rho"`` or ``"xi"``) of ``plan``: the prefix, then ``periods`` laps."""
-    if not isinstance(periods, int) or isinstance(periods, bool) or periods < 1:
+    check_keywords("waypoints", unknown, ("periods", "run"), PlanError)
+    if not isinstance(periods, numbers.Integral) or isinstance(periods, bool) or periods < 1:
         raise PlanError(f"periods must be a positive integer, got {periods!r}")
+    periods = int(periods)  # numpy's integers too
     lasso = _run_of(plan, run)
     problems = structural_problems(instance, lasso, run)
     if problems:

@@ -8,6 +8,8 @@ the caller's own node ids.
 from __future__ import annotations
 
 import math
+import numbers
+import reprlib
 from collections.abc import Mapping
 from typing import Any
 
@@ -30,13 +32,29 @@ def check_positions(pos: Mapping[Any, Any] | None, labels: Mapping[str, Any]) ->
     out: dict[str, tuple[float, ...]] = {}
     for raw, xy in pos.items():
         q = _state(raw, labels, "pos")
-        ok = isinstance(xy, (list, tuple)) and len(xy) in (2, 3) and all(
-            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in xy)
-        if not ok:
-            raise InstanceError(f"pos: state {q!r} has position {xy!r}; a position is [x, y] or [x, y, z] "
-                                "(finite numbers)")
-        out[q] = tuple(xy)
+        coords = _coordinates(xy)
+        if coords is None:
+            raise InstanceError(f"pos: state {q!r} has position {reprlib.repr(xy)}; a position is [x, y] or "
+                                "[x, y, z] (finite numbers; a list, tuple or numpy array)")
+        out[q] = coords
     return out
+
+
+def _coordinates(xy: Any) -> tuple[float, ...] | None:
+    """``xy`` as a tuple of plain numbers (numpy arrays and scalars, e.g. from ``nx.spring_layout``, too)."""
+    if hasattr(xy, "tolist") and not isinstance(xy, (list, tuple)):
+        xy = xy.tolist()  # a numpy array: its numbers as Python floats/ints
+    if not isinstance(xy, (list, tuple)) or len(xy) not in (2, 3):
+        return None
+    out = []
+    for c in xy:
+        if isinstance(c, bool) or not isinstance(c, numbers.Real) or type(c).__name__ == "bool_":
+            return None
+        c = int(c) if isinstance(c, numbers.Integral) else float(c)
+        if not math.isfinite(c):
+            return None
+        out.append(c)
+    return tuple(out)
 
 
 def hashable(node: Any) -> Any:
@@ -47,9 +65,11 @@ def hashable(node: Any) -> Any:
 
 
 def plain(node: Any) -> Any:
-    """A node id as YAML/JSON can hold it: tuples become lists (recursively)."""
+    """A node id as YAML/JSON can hold it: tuples become lists (recursively), numpy integers Python ints."""
     if isinstance(node, tuple):
         return [plain(x) for x in node]
+    if isinstance(node, numbers.Integral) and not isinstance(node, (int, bool)):
+        return int(node)
     return node
 
 

@@ -14,6 +14,7 @@ import json
 import math
 import numbers
 import reprlib
+import unicodedata
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -26,6 +27,9 @@ from milp_opacity.errors import FormulaError, InstanceError
 OBSERVATION_MODELS = ("set", "sequence")
 _MISSION_FIELDS = frozenset({"observation", "formula", "optimize", "decoys"})
 """Fields :meth:`Instance.with_options` may change without validating the states and edges again."""
+FIELDS = ("states", "initial", "edges", "formula", "optimize", "observable", "decoys", "observation", "name",
+          "propositions", "unobservable", "pos", "node_ids", "mission_hoa")
+"""The fields of an instance (its constructor's and :meth:`Instance.with_options`'s keywords)."""
 _MAP_CACHES = frozenset({"succ", "observed"})
 """Cache entries that depend on the map and ``observable`` only: :meth:`Instance.with_options` keeps them."""
 
@@ -99,6 +103,18 @@ def _as_weight(value: Any, where: str) -> int:
     )
 
 
+NAME_FORM = ("a non-empty string of printable characters (letters, digits, spaces, punctuation; no control "
+             "characters such as tab or newline, no lone surrogates)")
+
+
+def check_name(name: str, what: str) -> None:
+    """State and instance names must be written to and read back from every format (GraphML is XML 1.0)."""
+    bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs") or c in "\ufffe\uffff"), None)
+    if not name or bad is not None:
+        why = "is empty" if not name else f"holds the character U+{ord(bad):04X}"  # type: ignore[arg-type]
+        raise InstanceError(f"{what} {_short(name)} {why}; a name is {NAME_FORM}")
+
+
 @dataclass(eq=False)
 class Instance:
     """A transition system ``T = (Q, q0, δ, Π, L, w)`` with the mission ``φ ∧ GF π`` and the intruder model.
@@ -126,6 +142,7 @@ class Instance:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise InstanceError(f"name must be a non-empty string, got {_short(self.name)}")
+        check_name(self.name, "name")
         self._check_states()
         self._check_edges()
         self._check_propositions()
@@ -155,6 +172,7 @@ class Instance:
             s = str(raw)
             if s in labels:
                 raise InstanceError(f"state {s!r} is declared twice")
+            check_name(s, "state name")
             aps = _name_list(aps, f"state {s!r}")
             for ap in aps:
                 if not ap.isidentifier():
@@ -316,10 +334,21 @@ class Instance:
         return self.states  # type: ignore[return-value]
 
     def label(self, q: str) -> frozenset[str]:
-        return self.states[q]  # type: ignore[index]
+        try:
+            return self.states[q]  # type: ignore[index]
+        except (KeyError, TypeError):
+            raise InstanceError(f"label: {_short(q)} is not a state{_suggest(str(q), self.states)}; states: "
+                                f"{_listing(list(self.states)[:20])}") from None
 
     def weight(self, s: str, t: str) -> int:
-        return self.edges[(s, t)]  # type: ignore[index]
+        try:
+            return self.edges[(s, t)]  # type: ignore[index]
+        except (KeyError, TypeError):
+            for q in (s, t):
+                self.label(q)  # names a state that does not exist
+            succ = sorted(self.successors[s])[:20]
+            raise InstanceError(f"weight: there is no edge {s} -> {t}; the edges from {s!r} go to "
+                                f"{_listing(succ)}") from None
 
     @property
     def successors(self) -> Mapping[str, list[str]]:
@@ -397,8 +426,11 @@ class Instance:
         ``weight``.  An undirected graph gives both directions; non-string node ids
         (e.g. ``grid_2d_graph``'s tuples) are kept in :attr:`node_ids` (:meth:`node`).
         """
-        from milp_opacity.ts.graphs import instance_from_networkx
+        from milp_opacity.keywords import check_keywords
+        from milp_opacity.ts.graphs import LEGAL_OPTIONS, instance_from_networkx
 
+        check_keywords("from_networkx", options, ("initial", "formula", "optimize", "observable") + LEGAL_OPTIONS,
+                       InstanceError)
         return instance_from_networkx(graph, initial=initial, formula=formula, optimize=optimize,
                                       observable=observable, **options)
 
@@ -462,6 +494,9 @@ class Instance:
         Changing only :data:`_MISSION_FIELDS` keeps the validated states and edges (shared, read-only) and checks
         the mission again: solvers switch a map's observation model or formula, and re-validating 400,000 states
         and their edges took seconds each time."""
+        from milp_opacity.keywords import check_keywords
+
+        check_keywords("with_options", changes, FIELDS, InstanceError)
         if changes and changes.keys() <= _MISSION_FIELDS:
             new = copy.copy(self)
             new._cache = {k: v for k, v in self._cache.items() if k in _MAP_CACHES}  # the map's, not the mission's

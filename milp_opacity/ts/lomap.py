@@ -29,13 +29,13 @@ and are refused.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from milp_opacity.errors import InstanceFileError
+from milp_opacity.errors import InstanceError, InstanceFileError
 from milp_opacity.files import CheckedLoader
 from milp_opacity.ts.annotations import plain
 
@@ -108,7 +108,7 @@ def _edges(doc_edges: Any, names: Mapping[Any, str], directed: bool, source: str
         u, v = e[0], e[1]
         attrs = e[2] if len(e) == 3 and isinstance(e[2], Mapping) else {}
         for end in (u, v):
-            if end not in names:
+            if not isinstance(end, Hashable) or end not in names:
                 raise InstanceFileError(f"{source}: edge {u!r} -> {v!r}: {end!r} is not a node of the graph")
         if "weight" not in attrs:
             raise InstanceFileError(f"{source}: edge {u!r} -> {v!r} has no weight; every edge needs one "
@@ -125,9 +125,18 @@ def _edges(doc_edges: Any, names: Mapping[Any, str], directed: bool, source: str
     return [[s, t, w] for (s, t), w in weights.items()]
 
 
+def _flag(doc: Mapping[str, Any], key: str, source: str) -> bool:
+    """A boolean key: YAML's true/false only (the string "false" is truthy to ``bool``; never guess)."""
+    value = doc.get(key, True)
+    if not isinstance(value, bool):
+        raise InstanceFileError(f"{source}: {key!r} is {value!r}; it must be true or false (a YAML boolean, "
+                                "not a quoted string)")
+    return value
+
+
 def lomap_layout(doc: LomapDocument, source: str) -> dict[str, Any]:
     """The instance-file layout of a LOMAP ``!Ts`` document, without the mission keys."""
-    from milp_opacity.ts.graphs import state_name
+    from milp_opacity.ts.graphs import state_names
 
     if doc.tag != "Ts":
         raise InstanceFileError(f"{source}: a LOMAP !{doc.tag} document is not a transition system; "
@@ -138,12 +147,10 @@ def lomap_layout(doc: LomapDocument, source: str) -> dict[str, Any]:
     nodes: Mapping[Any, Any] = graph.get("nodes") or {}
     if not nodes:
         raise InstanceFileError(f"{source}: the LOMAP transition system has no nodes")
-    names: dict[Any, str] = {}
-    for node in nodes:
-        q = state_name(node)
-        if q in names.values():
-            raise InstanceFileError(f"{source}: two nodes are both named {q!r}")
-        names[node] = q
+    try:
+        names = state_names(nodes, source)
+    except InstanceError as exc:
+        raise InstanceFileError(str(exc)) from None
     states, pos = {}, {}
     for node, attrs in nodes.items():
         attrs = attrs or {}
@@ -151,6 +158,7 @@ def lomap_layout(doc: LomapDocument, source: str) -> dict[str, Any]:
         xy = next((attrs[k] for k in POSITION_ATTRS if k in attrs), None)
         if xy is not None:
             pos[names[node]] = list(xy)
+    _flag(doc, "multi", source)  # read for its check only: parallel edges are handled in _edges either way
     init = _initial(doc, source)
     if init not in names:
         raise InstanceFileError(f"{source}: initial state {init!r} is not a node of the graph")
@@ -158,7 +166,7 @@ def lomap_layout(doc: LomapDocument, source: str) -> dict[str, Any]:
         "name": str(doc.get("name") or Path(source).stem),
         "initial": names[init],
         "states": states,
-        "edges": _edges(graph.get("edges"), names, bool(doc.get("directed", True)), source),
+        "edges": _edges(graph.get("edges"), names, _flag(doc, "directed", source), source),
     }
     if pos:
         out["pos"] = pos
