@@ -10,9 +10,12 @@ keep the last value).
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import json
 import os
 import stat
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +87,42 @@ def check_writable(path: Any, what: str, error: type[OpacityError]) -> Path:
     return Path(path)
 
 
-class CheckedLoader(yaml.SafeLoader):
+class _Checks:
+    """What both loaders check while constructing: duplicate keys refused; scalar tags resolved once per text."""
+
+    _resolved: dict[Any, Any] | None = None
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # "<<: *base" merges may be overridden on purpose
+            key = self.construct_object(key_node, deep=deep)  # type: ignore[attr-defined]
+            try:
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {_short(key)} (first at line {seen[key].line + 1}); "
+                        "each key may appear once", key_node.start_mark)
+                seen[key] = key_node.start_mark
+            except TypeError:  # an unhashable key: SafeLoader reports it below
+                break
+        return super().construct_mapping(node, deep=deep)  # type: ignore[misc]
+
+    def resolve(self, kind: Any, value: Any, implicit: Any) -> Any:
+        """PyYAML's regex resolution, memoised: it was most of the time of a large file (names repeat in edges)."""
+        if self.yaml_path_resolvers:  # type: ignore[attr-defined]
+            return super().resolve(kind, value, implicit)  # type: ignore[misc]
+        memo = self._resolved
+        if memo is None:
+            memo = self._resolved = {}
+        key = (kind, value, implicit)
+        tag = memo.get(key)
+        if tag is None:
+            tag = memo[key] = super().resolve(kind, value, implicit)  # type: ignore[misc]
+        return tag
+
+
+class CheckedLoader(_Checks, yaml.SafeLoader):
     """PyYAML's safe loader with a nesting limit and duplicate keys refused (subclass it to add tags)."""
 
     depth = 0
@@ -99,34 +137,87 @@ class CheckedLoader(yaml.SafeLoader):
         finally:
             self.depth -= 1
 
-    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
-        seen: dict[Any, Any] = {}
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue  # "<<: *base" merges may be overridden on purpose
-            key = self.construct_object(key_node, deep=deep)
-            try:
-                if key in seen:
-                    raise yaml.constructor.ConstructorError(
-                        None, None, f"duplicate key {_short(key)} (first at line {seen[key].line + 1}); "
-                        "each key may appear once", key_node.start_mark)
-                seen[key] = key_node.start_mark
-            except TypeError:  # an unhashable key: SafeLoader reports it below
-                break
-        return super().construct_mapping(node, deep=deep)
+
+_FAST: dict[type, type] = {}
+
+
+def fast_loader(loader: type[CheckedLoader]) -> type:
+    """``loader`` with libyaml's C parser and composer (3x faster on large files; same tags and checks).
+
+    The C composer does not call :meth:`CheckedLoader.compose_node`, so the nesting limit is checked
+    on the composed node tree instead.  Without libyaml, ``loader`` itself.
+    """
+    base = getattr(yaml, "CSafeLoader", None)
+    if base is None:
+        return loader
+    fast = _FAST.get(loader)
+    if fast is None:
+
+        def get_single_node(self: Any) -> Any:
+            node = base.get_single_node(self)
+            if node is not None:
+                _check_depth(node)
+            return node
+
+        fast = _FAST[loader] = type(f"Fast{loader.__name__}", (_Checks, base), {
+            "yaml_constructors": dict(loader.yaml_constructors),
+            "yaml_multi_constructors": dict(loader.yaml_multi_constructors),
+            "get_single_node": get_single_node})
+    return fast
+
+
+def _check_depth(root: yaml.Node) -> None:
+    """The composed tree is at most :data:`MAX_DEPTH` deep (a node shared through aliases is visited per depth)."""
+    deepest: dict[int, int] = {}
+    stack = [(root, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise yaml.constructor.ConstructorError(None, None, f"nested more than {MAX_DEPTH} levels deep",
+                                                    node.start_mark)
+        if isinstance(node, yaml.ScalarNode) or deepest.get(id(node), 0) >= depth:
+            continue
+        deepest[id(node)] = depth
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend((child, depth + 1) for child in node.value)
+        else:
+            stack.extend((child, depth + 1) for pair in node.value for child in pair)
+
+
+@contextlib.contextmanager
+def no_gc() -> Iterator[None]:
+    """Python's cycle collector paused while millions of objects are made and none is garbage.
+
+    Each collection walks every live object, so building a large document or instance paid it over
+    and over: a quarter of a 7 MB YAML file took 7.1 s with the collector, 2.5 s without.  Process-wide
+    and harmless for other threads (collection is only postponed); restored as it was found.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def parse(text: str, source: str, json_syntax: bool, error: type[OpacityError],
           loader: type[CheckedLoader] = CheckedLoader) -> Any:
     """The document in ``text`` (JSON, or YAML), checked for depth, duplicate keys and alias expansion."""
+    with no_gc():
+        return _parse(text, source, json_syntax, error, loader)
+
+
+def _parse(text: str, source: str, json_syntax: bool, error: type[OpacityError], loader: type[CheckedLoader]) -> Any:
     kind = "JSON" if json_syntax else "YAML"
     try:
-        data = json.loads(text, object_pairs_hook=_unique_pairs) if json_syntax else yaml.load(text, Loader=loader)
+        data = (json.loads(text, object_pairs_hook=_unique_pairs) if json_syntax
+                else yaml.load(text, Loader=fast_loader(loader)))  # noqa: S506 - SafeLoader subclasses
     except (yaml.YAMLError, json.JSONDecodeError, ValueError) as exc:
         raise error(f"{source} is not valid {kind}: {_first_line(exc)}") from None
     except RecursionError:
         raise error(f"{source} is not valid {kind}: nested more than {MAX_DEPTH} levels deep") from None
-    if _expanded_size(data) > MAX_NODES:
+    if not json_syntax and "*" in text and _expanded_size(data) > MAX_NODES:  # no '*': no alias, nothing shared
         raise error(f"{source}: the document expands (through YAML aliases) to more than {MAX_NODES} values; "
                     "write the data out or use fewer aliases")
     return data

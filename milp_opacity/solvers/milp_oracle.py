@@ -23,6 +23,7 @@ from milp_opacity.formulation.milp_model import (
 )
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import Product
+from milp_opacity.reduce.periods import MAX_BITS
 from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.decoy_search import (
     BitsetTooLarge,
@@ -227,6 +228,10 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
     """
     if time_limit is not None and time.perf_counter() - t_start >= time_limit:
         return _OracleAnswer("time_limit")  # the clock model is the largest: not built after the deadline
+    if top > MAX_BITS:  # one binary per gap value 1..top: weights of 10^7 and more exhausted memory here
+        sub.log.append(f"exact decoy model not built: its clock would need {top} gap values, above the cap "
+                       f"{MAX_BITS} (divide every weight by a common factor)")
+        return _OracleAnswer("error")
     tb = time.perf_counter()
     graphs: dict[str, LoopGraph] = {"xi": xi_graph, "xi_pi": lifted_loop_graph(ts_prod, top)}
     for gam in inst.decoys:  # type: ignore[union-attr]

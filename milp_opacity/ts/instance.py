@@ -81,6 +81,8 @@ def _name_list(value: Any, what: str) -> list[Any]:
 
 def _as_weight(value: Any, where: str) -> int:
     """Integer travel time; exact integral floats (numpy's too) accepted, everything else rejected."""
+    if type(value) is int and value > 0:  # the common case, without the abstract-class checks below
+        return value
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or type(value).__name__ == "bool_":
         raise InstanceError(f"{where}: weight {_short(value)} is not a number; weights are positive integers")
     if isinstance(value, numbers.Integral):
@@ -101,6 +103,25 @@ def _as_weight(value: Any, where: str) -> int:
         f"so weights must be positive integers: scale every weight by a common factor "
         f"(e.g. x{frac.denominator} makes this one {frac.numerator}) and round to the resolution you need"
     )
+
+
+MAX_WEIGHT_SUM = 2**63 - 1
+"""Largest sum of all weights (in units of their gcd, as the solvers see them): the engines keep weights, periods
+and walk lengths in 64-bit integer arrays, where a larger sum would wrap around silently."""
+
+
+def _check_weight_range(edges: Mapping[tuple[str, str], int]) -> None:
+    if not edges:
+        return
+    unit = math.gcd(*edges.values())
+    total = sum(edges.values()) // unit
+    if total > MAX_WEIGHT_SUM:
+        (s, t), w = max(edges.items(), key=lambda item: item[1])
+        digits = len(str(total)) - len(str(MAX_WEIGHT_SUM)) + 1
+        raise InstanceError(
+            f"weights: the weights sum to {total} units of their common factor {unit}, above 2^63 - 1 (the largest "
+            f"edge is {s} -> {t} with {w}); divide every weight by a common factor (e.g. 10^{digits}) and round to "
+            "the time resolution you need; the answer is then in the scaled unit")
 
 
 NAME_FORM = ("a non-empty string of printable characters (letters, digits, spaces, punctuation; no control "
@@ -212,6 +233,7 @@ class Instance:
             if (s, t) in edges:
                 raise InstanceError(f"edge {s} -> {t} is declared twice; keep one (the TS is a simple digraph)")
             edges[(s, t)] = _as_weight(w, f"edge {s} -> {t}")
+        _check_weight_range(edges)
         self.edges = edges
 
     def _check_propositions(self) -> None:

@@ -10,7 +10,7 @@ from typing import Any
 import yaml
 
 from milp_opacity.errors import InstanceError, InstanceFileError
-from milp_opacity.files import as_path, check_writable, parse, read_text
+from milp_opacity.files import as_path, check_writable, no_gc, parse, read_text
 from milp_opacity.ts.instance import Instance
 
 REQUIRED = ("initial", "states", "edges", "formula", "optimize", "observable")
@@ -121,7 +121,8 @@ def load_instance(path: str | Path, **mission: Any) -> Instance:
                     "(CLI: --formula F --optimize PI --observable A,B [--decoys G] [--mission-hoa FILE] "
                     "[--initial Q])")
     base = Path.cwd() if "mission_hoa" in mission else p.parent  # a CLI path is relative to the caller
-    return instance_from_dict(data, str(p), base)
+    with no_gc():  # validation builds a frozenset per state and a tuple per edge: none is garbage
+        return instance_from_dict(data, str(p), base)
 
 
 class _Dumper(yaml.SafeDumper):
