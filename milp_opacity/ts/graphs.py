@@ -57,6 +57,14 @@ def simple_edges(triples: Iterable[tuple[str, str, Any]], directed: bool, where:
     return [(s, t, w) for (s, t), w in weights.items()]
 
 
+def split_names(value: Any) -> Any:
+    """Comma-separated text as the list of names it writes (GraphML's only way to hold a list); names hold no
+    comma, so the split is exact.  Anything else is returned for :class:`Instance` to check."""
+    if isinstance(value, str) and ("," in value or not value.strip()):
+        return [a.strip() for a in value.split(",") if a.strip()]
+    return value
+
+
 def _multigraph_message(graph: nx.Graph) -> str:
     """Why a multigraph is refused, naming its first pair with parallel edges (if any)."""
     pair = next(((s, t) for s, t in graph.edges() if graph.number_of_edges(s, t) > 1), None)
@@ -104,8 +112,7 @@ def instance_from_networkx(
         raise InstanceError(f"initial node {reprlib.repr(initial)} is not a node of the graph")
     states, positions = {}, {}
     for node, data in graph.nodes(data=True):
-        aps = data.get(ap_attr)  # a name, a list of names, comma-separated text (GraphML) or nothing
-        states[names[node]] = [a.strip() for a in aps.split(",") if a.strip()] if isinstance(aps, str) else aps
+        states[names[node]] = split_names(data.get(ap_attr))  # a name, a list, GraphML's "a,b" or nothing
         xy = (pos or {}).get(node, data.get(pos_attr))
         if xy is None and "x" in data and "y" in data:  # GraphML's x, y (z) attributes
             xy = [data[k] for k in ("x", "y", "z") if k in data]
@@ -122,9 +129,9 @@ def instance_from_networkx(
     node_ids = {q: node for node, q in names.items() if not isinstance(node, str)}
     return Instance(
         states=states, initial=names[initial], edges=edges, formula=formula, optimize=optimize,
-        observable=observable, decoys=decoys,  # lists of names, checked by Instance
+        observable=split_names(observable), decoys=split_names(decoys),  # checked by Instance
         observation=observation, name=name or str(graph.graph.get("name") or "instance"),
-        propositions=propositions, pos=positions or None, node_ids=node_ids or None, mission_hoa=mission_hoa,
+        propositions=split_names(propositions), pos=positions or None, node_ids=node_ids or None, mission_hoa=mission_hoa,
     )
 
 
