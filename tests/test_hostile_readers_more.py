@@ -16,8 +16,8 @@ import spot
 import yaml
 
 import milp_opacity as mo
-from milp_opacity.cli import main
 from milp_opacity.buchi.translate import UNTRUSTED_PROPS, check_hoa
+from milp_opacity.cli import main
 from milp_opacity.files import CheckedLoader, fast_loader, parse
 from tests.conftest import MODELS
 from tests.test_hostile_readers import cli_refuses
@@ -237,12 +237,12 @@ def test_weights_beyond_64_bits_are_refused_at_load_with_how_to_rescale(
 
 
 @pytest.mark.slow
-def test_weights_of_10_to_the_12_with_gcd_1_end_cleanly_in_bounded_memory(tmp_path: Path) -> None:
+@pytest.mark.parametrize("w", [10**7, 10**12])
+def test_large_weights_with_gcd_1_end_cleanly_in_bounded_memory(tmp_path: Path, w: int) -> None:
     """Before: MemoryError (exit 3), or the machine's memory exhausted, in the exact decoy model's clock."""
     path = tmp_path / "big.yaml"
     path.write_text("initial: q0\nstates: {q0: [u], q1: [d], q2: []}\nformula: 'true'\noptimize: u\n"
-                    "observable: []\nedges: [[q0, q1, 1000000000000], [q1, q0, 1000000000001], "
-                    "[q0, q2, 999999999999], [q2, q0, 7]]\n")
+                    f"observable: []\nedges: [[q0, q1, {w}], [q1, q0, {w + 1}], [q0, q2, {w - 1}], [q2, q0, 7]]\n")
     code = ("import resource, sys\nresource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
             "from milp_opacity.cli import main\nsys.exit(main(['solve', sys.argv[1], '--quiet']))\n")
     proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=300,
