@@ -136,6 +136,24 @@ def test_integer_and_list_node_ids_are_kept_exactly(tmp_path: Path) -> None:
     assert again.node("(0, 1)") == (0, 1) and again.content_hash() == inst.content_hash()
 
 
+@pytest.mark.parametrize("suffix", [".yaml", ".json", ".graphml"])
+def test_node_ids_from_networkx_that_cannot_round_trip_are_refused_on_save(tmp_path: Path, suffix: str) -> None:
+    """Kept in memory (``instance.node``), but a file could not give them back: refused, not a raw TypeError."""
+    g = nx.DiGraph()
+    g.add_node(frozenset({1}), aps=["u"])
+    g.add_node(2.5, aps=["d"])
+    g.add_edge(frozenset({1}), 2.5, weight=1)
+    g.add_edge(2.5, frozenset({1}), weight=1)
+    inst = mo.Instance.from_networkx(g, initial=2.5, formula="true", optimize="u", observable=[])
+    assert inst.node("frozenset({1})") == frozenset({1})
+    with pytest.raises(mo.InstanceFileError, match=r"node id frozenset\(\{1\}\) .* cannot be written"):
+        mo.save_instance(inst, tmp_path / f"x{suffix}")
+    g = nx.relabel_nodes(g, {frozenset({1}): (1, "a")})
+    inst = mo.Instance.from_networkx(g, initial=2.5, formula="true", optimize="u", observable=[])
+    mo.save_instance(inst, tmp_path / f"x{suffix}")
+    assert mo.load_instance(tmp_path / f"x{suffix}").node_ids == {"(1, 'a')": (1, "a"), "2.5": 2.5}
+
+
 def test_a_node_declared_twice_is_refused(tmp_path: Path) -> None:
     path = node_link(tmp_path, [("q0", ["u"]), ("q1", ["d"]), ("q1", [])], [("q0", "q1", 1), ("q1", "q0", 1)])
     with pytest.raises(mo.InstanceFileError, match=r"node 'q1' is declared twice"):

@@ -93,3 +93,21 @@ def check_node_ids(ids: Mapping[Any, Any] | None, labels: Mapping[str, Any]) -> 
         seen[node] = q
         out[q] = node
     return out
+
+
+def unwritable_id(node_ids: Mapping[str, Any] | None) -> str | None:
+    """Why the original node ids cannot be written to a file and read back equal (None: they can)."""
+    for q, node in (node_ids or {}).items():
+        if not _round_trips(node):
+            return (f"the node id {reprlib.repr(node)} of state {q!r} cannot be written to a file and read back "
+                    "(ids that round-trip: strings, integers, finite floats, booleans, tuples of them); relabel the "
+                    "graph (networkx.relabel_nodes) or keep the instance in memory")
+    return None
+
+
+def _round_trips(node: Any) -> bool:
+    if isinstance(node, tuple):
+        return all(_round_trips(x) for x in node)
+    if isinstance(node, float):
+        return math.isfinite(node)
+    return isinstance(node, (str, int, bool))

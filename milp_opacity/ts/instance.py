@@ -130,6 +130,9 @@ NAME_FORM = ("a non-empty string of printable characters (letters, digits, space
 
 def check_name(name: str, what: str) -> None:
     """State and instance names must be written to and read back from every format (GraphML is XML 1.0)."""
+    if name.isprintable() and "\ufffe" not in name and "\uffff" not in name:
+        if name:
+            return  # the common case, in C (printable excludes every Cc and Cs character)
     bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs") or c in "\ufffe\uffff"), None)
     if not name or bad is not None:
         why = "is empty" if not name else f"holds the character U+{ord(bad):04X}"  # type: ignore[arg-type]

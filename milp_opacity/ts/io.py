@@ -144,6 +144,11 @@ def save_instance(instance: Instance, path: str | Path) -> None:
     if not isinstance(instance, Instance):
         raise InstanceError(f"save_instance needs an Instance, got {type(instance).__name__}")
     p = check_writable(path, "the instance file", InstanceFileError)
+    from milp_opacity.ts.annotations import unwritable_id
+
+    why = unwritable_id(instance.node_ids)
+    if why:
+        raise InstanceFileError(f"cannot write {str(p)!r}: {why}")
     if p.suffix.lower() == ".graphml":
         from milp_opacity.export.graphfiles import write_graphml
 
