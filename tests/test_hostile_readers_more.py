@@ -275,6 +275,15 @@ def test_misspelt_keywords_are_the_packages_error_listing_the_legal_ones(case_st
         mo.waypoints(case_study, plan, period=2)
 
 
+def test_the_constructor_checks_its_keywords_by_name() -> None:
+    d = case_dict()
+    d["observables"] = d.pop("observable")
+    with pytest.raises(mo.InstanceError, match=r"Instance: unknown keyword 'observables' \(did you mean 'observable'"):
+        mo.Instance(**d)
+    with pytest.raises(mo.InstanceError, match=r"Instance: missing edges, formula, optimize, observable"):
+        mo.Instance(states={"a": []}, initial="a")
+
+
 def test_label_and_weight_of_unknown_states_or_edges(case_study: mo.Instance) -> None:
     with pytest.raises(mo.InstanceError, match=r"label: 'q00' is not a state \(did you mean 'q0'\?\)"):
         case_study.label("q00")
@@ -282,6 +291,8 @@ def test_label_and_weight_of_unknown_states_or_edges(case_study: mo.Instance) ->
         case_study.weight("q0", "q3")
     with pytest.raises(mo.InstanceError, match=r"'nope' is not a state"):
         case_study.weight("nope", "q0")
+    with pytest.raises(mo.InstanceError, match=r"'nope' is not a state"):
+        case_study.node("nope")
 
 
 def test_numpy_positions_weights_and_periods_are_numbers() -> None:

@@ -30,6 +30,7 @@ _MISSION_FIELDS = frozenset({"observation", "formula", "optimize", "decoys"})
 FIELDS = ("states", "initial", "edges", "formula", "optimize", "observable", "decoys", "observation", "name",
           "propositions", "unobservable", "pos", "node_ids", "mission_hoa")
 """The fields of an instance (its constructor's and :meth:`Instance.with_options`'s keywords)."""
+REQUIRED_FIELDS = FIELDS[:6]
 _MAP_CACHES = frozenset({"succ", "observed"})
 """Cache entries that depend on the map and ``observable`` only: :meth:`Instance.with_options` keeps them."""
 
@@ -162,6 +163,17 @@ class Instance:
     node_ids: Mapping[Any, Any] | None = None  # state -> the original (non-string) node id, e.g. a grid (i, j)
     mission_hoa: str | None = None  # an automaton for φ in HOA (conjoined with `formula`); see buchi.translate
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Instance:
+        """Keywords checked by name first: a typo (``observables=``) is an :class:`InstanceError` listing them."""
+        from milp_opacity.keywords import check_keywords
+
+        check_keywords("Instance", kwargs, FIELDS, InstanceError)
+        given = set(FIELDS[: len(args)]) | set(kwargs)
+        missing = [f for f in REQUIRED_FIELDS if f not in given]
+        if missing and given:  # nothing given: copy and pickle make the object, then fill it
+            raise InstanceError(f"Instance: missing {', '.join(missing)} (required: {', '.join(REQUIRED_FIELDS)})")
+        return super().__new__(cls)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -431,7 +443,10 @@ class Instance:
 
     def node(self, q: str) -> Any:
         """The original node id of state ``q`` (from :meth:`from_networkx`; the name itself otherwise)."""
-        return self.node_ids.get(q, q) if self.node_ids else q  # type: ignore[union-attr]
+        if self.node_ids and q in self.node_ids:
+            return self.node_ids[q]  # type: ignore[index]
+        self.label(q)  # an unknown state is an error naming it, not its own "id"
+        return q
 
     def graph(self) -> nx.DiGraph:
         """The TS as a networkx DiGraph (node attr ``aps``, edge attr ``weight``)."""
