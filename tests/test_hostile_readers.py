@@ -11,6 +11,8 @@ the YAML loader are in ``tests/test_hostile_readers_more.py``.
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -284,3 +286,16 @@ def test_a_yaml_instance_still_refuses_parallel_edges(tmp_path: Path) -> None:
     path.write_text(yaml.safe_dump(d))
     with pytest.raises(mo.InstanceError, match=r"edge q0 -> q1 is declared twice"):
         mo.load_instance(path)
+
+
+@pytest.mark.slow
+def test_the_command_line_prints_one_error_line_and_exits_2(tmp_path: Path) -> None:
+    """``python -m milp_opacity.cli solve FILE`` on three of the files above, in a real process."""
+    files = [node_link(tmp_path, NODES, [("q0", "q1", 2), ("q0", "q1", 5), ("q1", "q0", 2)], name="par.json"),
+             node_link(tmp_path, NODES, [("q0", "q1 ", 2), ("q1", "q0", 2)], name="typo.json"),
+             node_link(tmp_path, [("q0", ["u"]), (1, ["d"]), ("1", [])], [("q0", 1, 1), (1, "q0", 1)], name="ids.json")]
+    for path in files:
+        proc = subprocess.run([sys.executable, "-m", "milp_opacity.cli", "solve", str(path)], capture_output=True,
+                              text=True, timeout=120, cwd=Path(__file__).resolve().parent.parent)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("milp-opacity: error: "), proc.stderr
