@@ -127,9 +127,11 @@ def _layout(nodes: list[tuple[Any, dict[str, Any]]], edges: list[tuple[Any, Any,
     for n, data in nodes:
         q = names[n]
         states[q] = _names(data.get("aps"))
-        xy = data.get("pos") or [data[k] for k in ("x", "y", "z") if k in data]
-        if len(xy) >= 2:
-            pos[q] = list(xy)
+        xy = data.get("pos")
+        if xy is None and "x" in data and "y" in data:
+            xy = [data[k] for k in ("x", "y", "z") if k in data]  # GraphML's scalar coordinates
+        if xy is not None:
+            pos[q] = xy  # checked by Instance: [x, y] or [x, y, z], finite numbers
         if "node_id" in data:
             raw = data["node_id"]
             try:
