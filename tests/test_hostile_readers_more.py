@@ -330,3 +330,15 @@ def test_the_fast_loader_reads_every_model_exactly_as_the_careful_one() -> None:
 def test_the_fast_loader_keeps_the_protections(text: str, message: str) -> None:
     with pytest.raises(mo.InstanceFileError, match=message.replace("(", r"\(").replace(")", r"\)")):
         parse(text, "doc", False, mo.InstanceFileError)
+
+
+def test_a_result_file_with_a_string_boolean_is_refused(tmp_path: Path, case_study: mo.Instance) -> None:
+    """``bool("false")`` is True: a certificate saying ``"ok": "false"`` was read as a passing one."""
+    path = tmp_path / "r.json"
+    mo.solve(case_study).save(path)
+    assert mo.Result.load(path).certificate.ok is True
+    d = json.loads(path.read_text())
+    d["certificate"]["ok"] = "false"
+    path.write_text(json.dumps(d))
+    with pytest.raises(mo.PlanError, match=r"^not a saved Result: certificate 'ok' is 'false'; it must be true or false$"):
+        mo.Result.load(path)

@@ -77,7 +77,11 @@ def _certificate_from(d: Any) -> Any:
     from milp_opacity.certify.checker import Certificate, Failure
 
     fails = [Failure(f["condition"], f["message"], f.get("values", {})) for f in d.get("failures", [])]
-    return Certificate(bool(d.get("ok")), fails, d.get("computed", {}), bool(d.get("opacity_checked", True)))
+    flags = {k: d.get(k, default) for k, default in (("ok", False), ("opacity_checked", True))}
+    for key, value in flags.items():  # bool("false") is True: a string is never read as a boolean
+        if not isinstance(value, bool):
+            raise PlanError(f"not a saved Result: certificate {key!r} is {value!r}; it must be true or false")
+    return Certificate(flags["ok"], fails, d.get("computed", {}), flags["opacity_checked"])
 
 
 @dataclass
@@ -191,6 +195,8 @@ class Result:
                 certificate=_certificate_from(d.get("certificate")),
                 instance=d.get("instance"), instance_hash=d.get("instance_hash"), version=d.get("version"),
             )
+        except PlanError:
+            raise
         except (KeyError, TypeError, AttributeError, ValueError) as exc:
             raise PlanError(f"not a saved Result: malformed {type(exc).__name__}: {str(exc)[:200]}") from None
 
