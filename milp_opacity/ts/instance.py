@@ -11,22 +11,24 @@ import copy
 import difflib
 import hashlib
 import json
-import math
-import numbers
 import reprlib
 import threading
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from fractions import Fraction
 from typing import Any
 
 import networkx as nx
 
 from milp_opacity.errors import FormulaError, InstanceError
+from milp_opacity.ts.values import as_weight, check_name, check_weight_range
 
 OBSERVATION_MODELS = ("set", "sequence")
 _MISSION_FIELDS = frozenset({"observation", "formula", "optimize", "decoys"})
 """Fields :meth:`Instance.with_options` may change without validating the states and edges again."""
+FIELDS = ("states", "initial", "edges", "formula", "optimize", "observable", "decoys", "observation", "name",
+          "propositions", "unobservable", "pos", "node_ids", "mission_hoa")
+"""The fields of an instance (its constructor's and :meth:`Instance.with_options`'s keywords)."""
+REQUIRED_FIELDS = FIELDS[:6]
 _MAP_CACHES = frozenset({"succ", "observed"})
 """Cache entries that depend on the map and ``observable`` only: :meth:`Instance.with_options` keeps them."""
 _PLAIN = (str, int, float, bool, dict, list, tuple, frozenset, type(None))
@@ -77,30 +79,6 @@ def _name_list(value: Any, what: str) -> list[Any]:
                 raise InstanceError(f"{what}: {_short(item)} is not a proposition name; give a list of names")
         return items
     raise InstanceError(f"{what}: {_short(value)} is not a list of proposition names")
-
-
-def _as_weight(value: Any, where: str) -> int:
-    """Integer travel time; exact integral floats (numpy's too) accepted, everything else rejected."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or type(value).__name__ == "bool_":
-        raise InstanceError(f"{where}: weight {_short(value)} is not a number; weights are positive integers")
-    if isinstance(value, numbers.Integral):
-        value = int(value)
-    elif not isinstance(value, Fraction):
-        value = float(value)
-    if isinstance(value, float) and not math.isfinite(value):
-        raise InstanceError(f"{where}: weight {value!r} is not finite; weights are positive integers")
-    if value <= 0:
-        raise InstanceError(f"{where}: weight {value!r} is not positive; weights are positive integers")
-    if isinstance(value, int):
-        return value
-    frac = Fraction(value).limit_denominator(10**6)
-    if frac.denominator == 1 and frac == value:
-        return int(frac)
-    raise InstanceError(
-        f"{where}: weight {value!r} is not an integer. Costs are compared exactly (periods must be equal), "
-        f"so weights must be positive integers: scale every weight by a common factor "
-        f"(e.g. x{frac.denominator} makes this one {frac.numerator}) and round to the resolution you need"
-    )
 
 
 @dataclass(eq=False)
@@ -156,9 +134,21 @@ class Instance:
         with self._lock:
             self._cache = {k: v for k, v in dict(self._cache).items() if isinstance(v, _PLAIN)}
 
+    def __new__(cls, *args: Any, **kwargs: Any) -> Instance:
+        """Keywords checked by name first: a typo (``observables=``) is an :class:`InstanceError` listing them."""
+        from milp_opacity.keywords import check_keywords
+
+        check_keywords("Instance", kwargs, FIELDS, InstanceError)
+        given = set(FIELDS[: len(args)]) | set(kwargs)
+        missing = [f for f in REQUIRED_FIELDS if f not in given]
+        if missing and given:  # nothing given: copy and pickle make the object, then fill it
+            raise InstanceError(f"Instance: missing {', '.join(missing)} (required: {', '.join(REQUIRED_FIELDS)})")
+        return super().__new__(cls)
+
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise InstanceError(f"name must be a non-empty string, got {_short(self.name)}")
+        check_name(self.name, "name")
         self._check_states()
         self._check_edges()
         self._check_propositions()
@@ -188,6 +178,7 @@ class Instance:
             s = str(raw)
             if s in labels:
                 raise InstanceError(f"state {s!r} is declared twice")
+            check_name(s, "state name")
             aps = _name_list(aps, f"state {s!r}")
             for ap in aps:
                 if not ap.isidentifier():
@@ -226,7 +217,8 @@ class Instance:
                     )
             if (s, t) in edges:
                 raise InstanceError(f"edge {s} -> {t} is declared twice; keep one (the TS is a simple digraph)")
-            edges[(s, t)] = _as_weight(w, f"edge {s} -> {t}")
+            edges[(s, t)] = as_weight(w, f"edge {s} -> {t}")
+        check_weight_range(edges)
         self.edges = edges
 
     def _check_propositions(self) -> None:
@@ -349,10 +341,21 @@ class Instance:
         return self.states  # type: ignore[return-value]
 
     def label(self, q: str) -> frozenset[str]:
-        return self.states[q]  # type: ignore[index]
+        try:
+            return self.states[q]  # type: ignore[index]
+        except (KeyError, TypeError):
+            raise InstanceError(f"label: {_short(q)} is not a state{_suggest(str(q), self.states)}; states: "
+                                f"{_listing(list(self.states)[:20])}") from None
 
     def weight(self, s: str, t: str) -> int:
-        return self.edges[(s, t)]  # type: ignore[index]
+        try:
+            return self.edges[(s, t)]  # type: ignore[index]
+        except (KeyError, TypeError):
+            for q in (s, t):
+                self.label(q)  # names a state that does not exist
+            succ = sorted(self.successors[s])[:20]
+            raise InstanceError(f"weight: there is no edge {s} -> {t}; the edges from {s!r} go to "
+                                f"{_listing(succ)}") from None
 
     @property
     def successors(self) -> Mapping[str, list[str]]:
@@ -410,7 +413,10 @@ class Instance:
 
     def node(self, q: str) -> Any:
         """The original node id of state ``q`` (from :meth:`from_networkx`; the name itself otherwise)."""
-        return self.node_ids.get(q, q) if self.node_ids else q  # type: ignore[union-attr]
+        if self.node_ids and q in self.node_ids:
+            return self.node_ids[q]  # type: ignore[index]
+        self.label(q)  # an unknown state is an error naming it, not its own "id"
+        return q
 
     def graph(self) -> nx.DiGraph:
         """The TS as a networkx DiGraph (node attr ``aps``, edge attr ``weight``)."""
@@ -430,8 +436,11 @@ class Instance:
         ``weight``.  An undirected graph gives both directions; non-string node ids
         (e.g. ``grid_2d_graph``'s tuples) are kept in :attr:`node_ids` (:meth:`node`).
         """
-        from milp_opacity.ts.graphs import instance_from_networkx
+        from milp_opacity.keywords import check_keywords
+        from milp_opacity.ts.graphs import LEGAL_OPTIONS, instance_from_networkx
 
+        check_keywords("from_networkx", options, ("initial", "formula", "optimize", "observable") + LEGAL_OPTIONS,
+                       InstanceError)
         return instance_from_networkx(graph, initial=initial, formula=formula, optimize=optimize,
                                       observable=observable, **options)
 
@@ -495,6 +504,9 @@ class Instance:
         Changing only :data:`_MISSION_FIELDS` keeps the validated states and edges (shared, read-only) and checks
         the mission again: solvers switch a map's observation model or formula, and re-validating 400,000 states
         and their edges took seconds each time."""
+        from milp_opacity.keywords import check_keywords
+
+        check_keywords("with_options", changes, FIELDS, InstanceError)
         if changes and changes.keys() <= _MISSION_FIELDS:
             new = copy.copy(self)
             new._cache = {k: v for k, v in dict(self._cache).items() if k in _MAP_CACHES}  # the map's, not the mission's
