@@ -33,13 +33,15 @@ from milp_opacity.errors import OpacityError, UnknownMethodError
 
 PROG = "milp-opacity"
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
-EXIT_BOUNDED, EXIT_FEASIBLE, EXIT_INTERRUPTED = 4, 5, 130
+EXIT_BOUNDED, EXIT_FEASIBLE, EXIT_OPTIMAL_JP, EXIT_INTERRUPTED = 4, 5, 6, 130
 
 
 def exit_code(status: Any) -> int:
     """The exit code of ``solve`` for a result status: a script tells global from bounded answers by it alone."""
     from milp_opacity.solvers.result import Status
 
+    if status == Status.OPTIMAL_JP:  # optimal in (J, P) over every run; the prefix cost not proven minimal
+        return EXIT_OPTIMAL_JP
     if status.is_global:
         return EXIT_OK
     if status.is_bounded:

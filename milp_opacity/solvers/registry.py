@@ -16,6 +16,7 @@ from typing import Any
 from milp_opacity import limits
 from milp_opacity.errors import InstanceError, OpacityError, UnknownMethodError
 from milp_opacity.solvers.options import OptionSpec, option_specs, validate_options
+from milp_opacity.solvers.prefix_claim import settle_prefix
 from milp_opacity.solvers.result import Result, Status, Termination
 from milp_opacity.solvers.scaling import scale_options, scaled_instance, unscale_result, weight_gcd
 from milp_opacity.ts.instance import Instance
@@ -131,6 +132,7 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
         except (OpacityError, limits.TimeLimitReached):
             pass
     _settle_bounds(result)
+    settle_prefix(instance, method, result, deadline)  # optimal = (J_rho, P, prefix cost); else optimal_jp
     return result
 
 

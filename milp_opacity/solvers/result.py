@@ -24,7 +24,8 @@ __all__ = ["Plan", "Result", "Status", "Termination"]  # Plan lives in runs/plan
 class Status(StrEnum):
     """What was found, and for proofs their scope (docs/semantics.md, "Status and termination")."""
 
-    OPTIMAL = "optimal"  # a certified plan, proven optimal over every run (``Result.bounds == {}``)
+    OPTIMAL = "optimal"  # a certified plan, the lexicographic optimum (J_rho, P, prefix cost) over every run
+    OPTIMAL_JP = "optimal_jp"  # a certified plan, optimal in (J_rho, P) over every run; prefix cost not proven minimal
     OPTIMAL_WITHIN_BOUNDS = "optimal_within_bounds"  # a certified plan, optimal among the runs inside ``bounds``
     FEASIBLE = "feasible"  # a certified plan, optimality not proven (time, budget, mip_gap)
     INFEASIBLE = "infeasible"  # proven over every run: no opaque plan exists
@@ -35,7 +36,7 @@ class Status(StrEnum):
     @property
     def is_optimal(self) -> bool:
         """An optimality proof, global or within bounds."""
-        return self in (Status.OPTIMAL, Status.OPTIMAL_WITHIN_BOUNDS)
+        return self in (Status.OPTIMAL, Status.OPTIMAL_JP, Status.OPTIMAL_WITHIN_BOUNDS)
 
     @property
     def is_infeasible(self) -> bool:
@@ -44,8 +45,8 @@ class Status(StrEnum):
 
     @property
     def is_global(self) -> bool:
-        """A proof that holds over every run, whatever its period or length."""
-        return self in (Status.OPTIMAL, Status.INFEASIBLE)
+        """A proof that holds over every run, whatever its period or length (``OPTIMAL_JP``: of ``J_rho`` and ``P``)."""
+        return self in (Status.OPTIMAL, Status.OPTIMAL_JP, Status.INFEASIBLE)
 
     @property
     def is_bounded(self) -> bool:
@@ -55,7 +56,8 @@ class Status(StrEnum):
     def scoped(self, bounded: bool) -> Status:
         """This status with the scope ``bounded`` (proofs only; other statuses are returned unchanged)."""
         if self.is_optimal:
-            return Status.OPTIMAL_WITHIN_BOUNDS if bounded else Status.OPTIMAL
+            return Status.OPTIMAL_WITHIN_BOUNDS if bounded else Status.OPTIMAL_JP if self is Status.OPTIMAL_JP \
+                else Status.OPTIMAL
         if self.is_infeasible:
             return Status.INFEASIBLE_WITHIN_BOUNDS if bounded else Status.INFEASIBLE
         return self
@@ -101,6 +103,10 @@ class Result:
     message: str = ""
     log: str = ""
     certificate: Any = None
+    # the third criterion of an optimality claim (None: no claim): is the plan's prefix cost proven minimal, and
+    # a lower bound on it (milp_opacity.solvers.prefix_claim); the claim's scope is the status's
+    prefix_proven: bool | None = None
+    prefix_bound: float | None = None
     # what the result is about (set by milp_opacity.solve): lets `check` tell a result for another instance
     instance: str | None = None  # Instance.name
     instance_hash: str | None = None  # Instance.content_hash(): the problem's content, not its name or layout
@@ -153,6 +159,8 @@ class Result:
             "J_star": _num(self.J_star),
             "price_of_opacity": self.price_of_opacity,
             "bounds": dict(self.bounds),
+            "prefix_proven": self.prefix_proven,
+            "prefix_bound": _num(self.prefix_bound),
             "wall_time": round(self.wall_time, 6),
             "build_time": round(self.build_time, 6),
             "solve_time": round(self.solve_time, 6),
@@ -189,6 +197,7 @@ class Result:
                 build_time=d.get("build_time", 0.0), solve_time=d.get("solve_time", 0.0), solver=d.get("solver"),
                 stats=d.get("stats", {}), message=d.get("message", ""), log=d.get("log", ""),
                 certificate=_certificate_from(d.get("certificate")),
+                prefix_proven=d.get("prefix_proven"), prefix_bound=_unnum(d.get("prefix_bound")),
                 instance=d.get("instance"), instance_hash=d.get("instance_hash"), version=d.get("version"),
             )
         except (KeyError, TypeError, AttributeError, ValueError) as exc:
@@ -208,15 +217,31 @@ class Result:
             raise PlanError(f"{str(path)!r} is not a saved Result (no 'status')")
         return cls.from_dict(data)
 
-    def summary(self) -> str:
+    def prefix_note(self) -> str:
+        """What an optimality claim leaves open about the third criterion ("" when nothing)."""
+        if self.plan is None or self.prefix_proven is not False:
+            return ""
+        lb = "unknown" if self.prefix_bound is None else f"{self.prefix_bound:g}"
+        return f"prefix cost not proven minimal (best found {self.plan.prefix_cost:g}, lower bound {lb})"
+
+    def claim(self) -> str:
+        """The status line's claim: what is proven, and over which runs."""
         bounded = ", ".join(f"{k} = {v}" for k, v in self.bounds.items())
-        if self.status.is_global:
-            head = f"status: {self.status.value} (global: holds for every run, whatever its period)"
+        if self.status is Status.OPTIMAL_JP:
+            head = f"{self.status.value}: optimal in (J, P) over every run; {self.prefix_note()}"
+        elif self.status.is_global:
+            head = f"{self.status.value} (global: holds for every run, whatever its period)"
         elif self.status.is_bounded:
             what = "optimal" if self.status.is_optimal else "infeasible"
-            head = f"status: {what} within {bounded or 'the bounds searched'}"
+            head = f"{what} within {bounded or 'the bounds searched'}"
+            if self.prefix_note():
+                head += f" in (J, P); {self.prefix_note()}"
         else:
-            head = f"status: {self.status.value}" + (f" (proven so far: {bounded})" if bounded else "")
+            head = self.status.value + (f" (proven so far: {bounded})" if bounded else "")
+        return head
+
+    def summary(self) -> str:
+        head = f"status: {self.claim()}"
         lines = [f"method: {self.method}" + (f" ({self.solver})" if self.solver else ""),
                  f"{head} (stopped: {self.termination.value})"]
         if self.status.is_bounded and self.bounds:
