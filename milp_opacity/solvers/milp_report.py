@@ -30,9 +30,9 @@ def _report(eng: _Engine, srch: _Search, result: Result, mip_gap: float, max_gap
         if termination == Termination.COMPLETED:
             termination = Termination.BUDGET_LIMIT
     if incumbent is None:
-        # an early stop proves only "nothing with P <= claim_period": that is not "infeasible"
-        # (a stop in a raised level keeps the default bound's completed proof: infeasible within it)
-        done = termination == Termination.COMPLETED or (srch.raised and claim_period > 0 and not unproven)
+        # an early stop proves only "nothing with P <= claim_period": infeasible within that bound, never
+        # globally (a completed level is a proof: unknown must not hide it), and nothing at all below one level
+        done = termination == Termination.COMPLETED or (claim_period > 0 and not unproven)
         status = Status.INFEASIBLE if done else Status.UNKNOWN
     elif claim_period >= incumbent.period and srch.incumbent_exact and st.undecided == 0 and mip_gap == 0:
         status = Status.OPTIMAL

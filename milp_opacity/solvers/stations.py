@@ -125,6 +125,15 @@ class _Run:
             return True
         return False
 
+    def further(self) -> str:
+        """How to search further than this run did: never "give a time limit" to a user who gave one."""
+        if self.max_period is not None and self.horizon >= self.max_period:
+            return f"raise max_period (the search reached its limit {self.max_period})"
+        if self.time_limit is None:
+            return (f"give a time limit (without one the search horizon grows to {HORIZON_GROWTH} times its first "
+                    "value) or a larger max_period")
+        return f"a longer time limit lets the search horizon grow (it reached P ≤ {self.horizon})"
+
     def bits(self, observed: frozenset[str]) -> int:
         return sum(1 << i for i, a in enumerate(self.names) if a in observed)
 
@@ -298,9 +307,10 @@ def _decoy_existence(run: _Run, observations: list[int]) -> None:
     lo, first_open = 1, None
     while True:
         for p, es in scan_periods(sets, lo, run.horizon):
+            # every period below p is decided: a stop inside a phase (TimeLimitReached) keeps this proof
+            run.decoy_upto = max(run.decoy_upto, p - 1 if first_open is None else first_open - 1)
             for e in es:
                 if run.out_of_time():
-                    run.decoy_upto = p - 1 if first_open is None else first_open - 1
                     return
                 ans = run.oracle.ask(e, p, run.horizon)
                 if ans.outcome == "found":
@@ -340,7 +350,7 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
             if not math.isinf(run.decoy_upto):
                 result.bounds = {"max_period": int(run.decoy_upto)}
                 result.message = (f"no opaque plan with period ≤ {int(run.decoy_upto)} (no decoy has such a period); "
-                                  "longer periods are not excluded: raise max_period or give a time limit")
+                                  f"longer periods are not excluded: {run.further()}")
             else:
                 result.message = "no decoy exists for any observation and period: no opaque plan (exact)"
         else:
@@ -364,7 +374,7 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
         result.status = Status.OPTIMAL
         result.bounds = {"max_period": int(bound)}
         result.message = (f"optimal among plans with period ≤ {int(bound)}; a plan with smaller J_rho and a longer "
-                          "period is not excluded: raise max_period or give a time limit to search further")
+                          f"period is not excluded: {run.further()}")
     else:
         result.status = Status.FEASIBLE
         why = "; ".join(run.undecided[:3]) if run.undecided else (
