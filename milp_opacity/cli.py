@@ -166,6 +166,16 @@ def _load_plan(path: str) -> Any:
     return Plan.load(path)
 
 
+def _saved_result(path: str) -> Any:
+    """The saved Result at ``path`` (None for a bare plan file): ``check`` shows its claim."""
+    from milp_opacity.solvers.result import Result
+
+    try:
+        return Result.load(path)
+    except OpacityError:
+        return None
+
+
 # ---------------------------------------------------------------------------
 # commands
 
@@ -249,11 +259,18 @@ def cmd_check(args: argparse.Namespace) -> int:
     if note:
         _warn(note)
     cert = certify(instance, plan, opacity=not args.run_only)
+    saved = _saved_result(args.plan)  # a saved Result: what it claims about the plan, shown beside the certificate
     if args.json:
-        sys.stdout.write(_dumps(cert.to_dict()))
+        out = cert.to_dict()
+        if saved is not None:
+            out["claim"] = {"status": saved.status.value, "prefix_proven": saved.prefix_proven,
+                            "prefix_bound": saved.prefix_bound, "text": saved.claim()}
+        sys.stdout.write(_dumps(out))
     else:
         print(f"instance: {instance.name} from {args.file}")
         print(f"plan: {args.plan}")
+        if saved is not None:
+            print(f"claim of the saved result: {saved.claim()}")
         print(plan.summary())
         print(cert)
         if args.verbose:
