@@ -3,7 +3,8 @@
 Contract (README.md, docs/semantics.md): ``solve`` exits 0 on a global answer
 (a globally optimal plan, or a proof that no opaque plan exists), 4 on a bounded
 answer (optimal, or infeasible, within the reported bounds), 5 on a certified
-plan whose optimality is not proven, 1 when there is no plan and no proof (or the
+plan whose optimality is not proven, 6 on a plan optimal in ``(J_rho, P)`` over every run
+whose prefix cost is not proven minimal (status ``optimal_jp``), 1 when there is no plan and no proof (or the
 plan fails certification; for ``check``: the plan fails), 2 on bad input or usage
 (one line ``milp-opacity: error: <message>`` on stderr, never a traceback), 3 on
 an internal error (a bug; ``--verbose`` shows the traceback), 130 when
@@ -347,7 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         description="Opacity-preserving optimal path planning for LTL missions (see README.md and docs/).",
         epilog="exit codes (solve): 0 global answer (optimal, or infeasible), 4 bounded answer (optimal or infeasible "
-               "within the reported bounds), 5 feasible plan (optimality not proven), 1 no plan and no proof / plan "
+               "within the reported bounds), 5 feasible plan (optimality not proven), 6 optimal in (J, P) over every run, "
+               "prefix cost not proven minimal, 1 no plan and no proof / plan "
                "fails certification, 2 bad input or usage, 3 internal error, 130 interrupted; check: 0 the plan "
                "certifies, 1 it does not",
     )
