@@ -109,3 +109,34 @@ def test_a_note_never_asks_for_a_time_limit_that_was_given() -> None:
     assert "give a time limit" not in r.message
     if r.status.is_bounded:
         assert "longer time limit" in r.message
+
+
+def _timed_cases() -> list[mo.Instance]:
+    """30 seeded small instances: random graphs, maps and long-period cycles, the cycles in the sequence model
+    (where the most phases run: set relaxation, bigram lift, letter pairs, lazy engine)."""
+    from milp_opacity.errors import InstanceError
+    from milp_opacity.ts.generators import random_cycle_instance
+
+    out = [random_instance(s) for s in range(10)] + [random_map_instance(s) for s in range(10)]
+    for s in range(10, 30):
+        try:
+            out.append(random_cycle_instance(s).with_options(observation="sequence"))
+        except InstanceError:
+            continue
+        if len(out) == 30:
+            break
+    return out
+
+
+@pytest.mark.slow
+def test_the_time_limit_holds_within_a_tenth_and_a_second() -> None:
+    import time
+
+    limit, over = 1.0, []
+    for inst in _timed_cases():
+        t = time.perf_counter()
+        r = mo.solve(inst, time_limit=limit)
+        wall = time.perf_counter() - t
+        if wall > 1.1 * limit + 1:
+            over.append((inst.name, round(wall, 2), r.stats.get("stopped_in")))
+    assert not over, over

@@ -42,7 +42,7 @@ def check_global(inst: mo.Instance, r: mo.Result | None = None) -> str:
         r = mo.solve(inst, time_limit=TIME, price_of_opacity=False)
     if r.plan is not None:
         assert r.certificate is not None and r.certificate.ok
-    if r.status == mo.Status.OPTIMAL:
+    if r.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP):  # global in (J, P); OPTIMAL: the prefix cost too
         assert r.bounds == {} and r.bound == r.objective
         loop = max(len(r.plan.rho.loop), len(r.plan.xi.loop))
         prefix = max(len(r.plan.rho.prefix), len(r.plan.xi.prefix), 3)
@@ -51,6 +51,10 @@ def check_global(inst: mo.Instance, r: mo.Result | None = None) -> str:
         ref = mo.solve(inst, method="reference", max_loop_steps=loop + 1, max_prefix_steps=prefix,
                        price_of_opacity=False)
         assert ref.plan is not None and _key(inst, ref.plan) == _key(inst, r.plan), (inst.name, r.plan, ref.plan)
+        if r.status == mo.Status.OPTIMAL:  # the claimed plan fits the reference's bounds: its prefix cannot lose
+            assert ref.plan.prefix_cost == r.plan.prefix_cost, (inst.name, "prefix", r.plan, ref.plan)
+        else:
+            assert r.prefix_bound is not None and r.prefix_bound <= ref.plan.prefix_cost, (inst.name, r.prefix_bound)
         return "global optimum confirmed"
     if r.status == mo.Status.INFEASIBLE:
         ref = mo.solve(inst, method="reference", max_loop_steps=10, max_prefix_steps=3, price_of_opacity=False)
@@ -87,7 +91,7 @@ def test_long_optimal_periods_occur_and_are_proven_globally() -> None:
     longs = []
     for seed in range(60):
         case = _cycle_case(seed)
-        if case is not None and case[1].status == mo.Status.OPTIMAL and case[1].plan.period > 16:
+        if case is not None and case[1].status.is_global and case[1].plan is not None and case[1].plan.period > 16:
             longs.append(seed)
             if len(longs) == 5:  # enough to show it; the seeds' answers are checked one by one above
                 break
@@ -99,7 +103,7 @@ def test_bounded_search_says_within_and_the_global_engine_finds_better() -> None
     (road_n64_s0: upload is a dead end 41 from recharge, so no decoy is shorter than 84)."""
     inst = mo.load_instance("models/road_n64_s0.yaml")
     glob = mo.solve(inst, price_of_opacity=False)
-    assert glob.status == mo.Status.OPTIMAL and glob.bounds == {} and glob.plan.period == 84
+    assert glob.status.is_global and glob.status.is_optimal and glob.bounds == {} and glob.plan.period == 84
     small = mo.solve(inst, max_period=83, price_of_opacity=False)
     assert small.status == mo.Status.INFEASIBLE_WITHIN_BOUNDS and small.bounds == {"max_period": 83}
     assert "raise" in small.summary() and not small.status.is_global
@@ -110,12 +114,14 @@ def test_prefix_tie_break_is_stated() -> None:
     inst = random_instance(1226, n_states=4, observation="set")
     r = mo.solve(inst, price_of_opacity=False)
     ref = mo.solve(inst, method="reference", price_of_opacity=False)
-    assert r.status == mo.Status.OPTIMAL and _key(inst, r.plan) == _key(inst, ref.plan)
+    assert r.status.is_global and r.status.is_optimal and _key(inst, r.plan) == _key(inst, ref.plan)
     tie = r.stats["tie_breaks"]["prefix_cost"]
-    if r.plan.prefix_cost > ref.plan.prefix_cost:
-        assert tie != "proven"
-    if tie == "proven":
-        assert r.plan.prefix_cost <= ref.plan.prefix_cost
+    if r.plan.prefix_cost > ref.plan.prefix_cost:  # then the status must not read as the lexicographic optimum
+        assert not tie.startswith("proven") and r.status == mo.Status.OPTIMAL_JP and not r.prefix_proven
+    if r.status == mo.Status.OPTIMAL:
+        assert tie.startswith("proven") and r.plan.prefix_cost <= ref.plan.prefix_cost
+    else:
+        assert r.prefix_bound is not None and r.prefix_bound <= ref.plan.prefix_cost
 
 
 
@@ -133,11 +139,11 @@ def test_station_milp_projected_past_its_budget_is_not_built(monkeypatch: pytest
     monkeypatch.setattr(build_budget, "RATES", {})
     monkeypatch.setitem(build_budget.PRIORS, "station", build_budget.BuildRate(edges=1, seconds=60.0))
     r = mo.solve(inst, price_of_opacity=False)
-    assert r.status == mo.Status.OPTIMAL and r.bounds == {}
+    assert r.status.is_global and r.status.is_optimal and r.bounds == {}
     assert (r.objective, r.plan.period) == (base.objective, base.plan.period)
     assert r.stats["milp"]["solves"] == 0 and r.stats["milp"]["refused"] >= 1
     assert r.stats["milp"]["refused_arcs"] >= base.stats["model"]["arcs"]
-    assert "was not built" in r.stats["tie_breaks"]["prefix_cost"]
+    assert r.prefix_proven or "was not built" in r.stats["tie_breaks"]["prefix_cost"]
 
 
 def test_station_milp_size_is_known_before_it_is_built(monkeypatch: pytest.MonkeyPatch) -> None:

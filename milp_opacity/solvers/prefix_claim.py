@@ -46,7 +46,7 @@ def settle_prefix(instance: Instance, method: str, result: Result, deadline: lim
     grace = limits.Deadline.after(None if left is None else max(left, GRACE))
     try:
         with limits.active(grace):
-            lb = prefix_lower_bound(instance, int(plan.J_rho))
+            lb = prefix_lower_bound(instance, int(plan.J_rho), result.stats.get("prefix_observations"))
     except limits.TimeLimitReached:
         lb = None
     result.prefix_bound = None if lb is None else min(lb, cost)
@@ -65,21 +65,74 @@ def _scope(result: Result) -> None:
         result.status = Status.OPTIMAL if result.prefix_proven else Status.OPTIMAL_JP
 
 
-def prefix_lower_bound(instance: Instance, j_rho: int) -> int | None:
+def prefix_lower_bound(instance: Instance, j_rho: int, observations: list[list[str]] | None = None) -> int | None:
     """The least prefix cost any run with ``J_ρ(π) ≤ j_rho`` satisfying ``φ ∧ GF π`` can have (module
-    docstring), or None when no product node qualifies (then no such run exists)."""
+    docstring), or None when no product node qualifies (then no such run exists).
+
+    ``observations`` (set model): the observations ``E`` such a run can show (a superset, e.g. the station
+    engine's candidates at the plan's level and period).  Then the prefix shows only what ``E`` holds, and
+    what it does not show, a loop through its last state must: ``E \\ S ⊆`` what the states on π-gaps
+    ``≤ j_rho`` of that state's loop components show — the bound is the least over ``E``."""
     prod = build_product(instance, instance.mission)
     deadline = limits.current()
-    loopable = {prod.ts_state(v) for v in prod.loop_components}
     pis = [q for q in instance.states if instance.optimize in instance.label(q)]
     to_q = _ts_distances(instance, pis, forward=True)
     from_q = _ts_distances(instance, pis, forward=False)
-    on_gap = {q for q in loopable if to_q.get(q, math.inf) + from_q.get(q, math.inf) <= j_rho}
+    on_gap = {prod.ts_state(v) for v in prod.loop_components
+              if to_q.get(prod.ts_state(v), math.inf) + from_q.get(prod.ts_state(v), math.inf) <= j_rho}
     deadline.check("prefix lower bound")
     live = _coreachable(prod, prod.loop_components)
     targets = {v for v in live if prod.ts_state(v) in on_gap}
     deadline.check("prefix lower bound")
-    return _product_distance(prod, targets, deadline)
+    names = sorted(instance.observable)  # type: ignore[arg-type]
+    if observations is None or len(names) > MAX_OBSERVABLES:
+        return _product_distance(prod, targets, deadline)
+    bits = {q: sum(1 << names.index(a) for a in instance.observed(q)) for q in instance.states}
+    loop_shows = _loop_shows(prod, on_gap, bits)
+    best = [d for e in observations
+            if (d := _shown_distance(prod, targets, bits, loop_shows, sum(1 << names.index(a) for a in e),
+                                     deadline)) is not None]
+    return min(best, default=None)
+
+
+MAX_OBSERVABLES = 12
+"""Above this many observable propositions the prefix bound ignores observations (its states would be too many)."""
+
+
+def _loop_shows(prod: Product, on_gap: set[str], bits: dict[str, int]) -> dict[str, int]:
+    """Per TS state: what the states on short π-gaps of the loop components through it can show."""
+    comp_shows: dict[int, int] = {}
+    for v, c in prod.loop_components.items():
+        if prod.ts_state(v) in on_gap:
+            comp_shows[c] = comp_shows.get(c, 0) | bits[prod.ts_state(v)]
+    out: dict[str, int] = {}
+    for v, c in prod.loop_components.items():
+        q = prod.ts_state(v)
+        out[q] = out.get(q, 0) | comp_shows.get(c, 0)
+    return out
+
+
+def _shown_distance(prod: Product, targets: set[int], bits: dict[str, int], loop_shows: dict[str, int], e: int,
+                    deadline: limits.Deadline) -> int | None:
+    """Dijkstra over (product node, what the prefix showed so far ⊆ ``e``) to a target whose loop can show the rest."""
+    done: set[tuple[int, int]] = set()
+    heap = [(0, v, bits[prod.ts_state(v)]) for v in prod.initial if bits[prod.ts_state(v)] & ~e == 0]
+    heapq.heapify(heap)
+    while heap:
+        d, v, shown = heapq.heappop(heap)
+        if (v, shown) in done:
+            continue
+        q = prod.ts_state(v)
+        if v in targets and e & ~shown & ~loop_shows.get(q, 0) == 0:
+            return d
+        done.add((v, shown))
+        if len(done) % 4096 == 0:
+            deadline.check("prefix lower bound")
+        for u in prod.succ[v]:
+            nxt = shown | bits[prod.ts_state(u)]
+            if nxt & ~e == 0 and (u, nxt) not in done:
+                heapq.heappush(heap, (d + prod.weight(v, u), u, nxt))
+    return None
 
 
 def _ts_distances(instance: Instance, sources: Iterable[str], forward: bool) -> dict[str, float]:

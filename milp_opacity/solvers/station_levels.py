@@ -31,6 +31,8 @@ class Level:
     plan_period: int | None = None
     checked: int = 0
     sets: dict[str, str] = field(default_factory=dict)
+    observations: dict[int, UPSet] = field(default_factory=dict)  # ρ's candidate periods per observation (bits)
+    plan_observations: list[int] = field(default_factory=list)  # at plan_period: the observations not refuted
 
     def to_dict(self) -> dict[str, Any]:
         return {"lambda": self.lam, "refuted_up_to": "every period" if math.isinf(self.upto) else self.upto,
@@ -85,7 +87,8 @@ def lexicographic_search(run: StationRun, segs: SegmentGraph, prefixes: Any, obs
                 rl = RhoLoops(segs, prefixes, lam)
                 sets = {e: rl.periods(e) & run.oracle.upper_set(e) for e in rl.observations() & obs_set}
                 sets = {e: st for e, st in sets.items() if st}
-                level = Level(lam, sets={str(sorted(run.oracle.names_of(e))): str(st) for e, st in sets.items()})
+                level = Level(lam, sets={str(sorted(run.oracle.names_of(e))): str(st) for e, st in sets.items()},
+                              observations=sets)
                 run.levels.append(level)
                 ls = searches[lam] = LevelSearch(level, rl, sets)
             if not ls.done:
@@ -116,6 +119,7 @@ def search_level(run: StationRun, ls: LevelSearch) -> None:
     hi = min(cap, run.horizon)
     for p, es in scan_periods(ls.sets, ls.next_p, hi):
         plans: list[Plan] = []
+        alive: list[int] = []  # observations at p with a ρ and a decoy (or undecided): all an opaque plan can show
         for e in es:
             if run.out_of_time():
                 level.upto = max(level.upto, p - 1) if ls.first_open is None else ls.first_open - 1
@@ -123,10 +127,13 @@ def search_level(run: StationRun, ls: LevelSearch) -> None:
             level.checked += 1
             rho = build_rho(run, ls.loops, e, p)  # ρ first: cheap, and a refuted ρ needs no decoy question
             if rho == "undecided" or rho is None:
-                if rho == "undecided" and ls.first_open is None:
-                    ls.first_open = p
+                if rho == "undecided":
+                    alive.append(e)
+                    ls.first_open = p if ls.first_open is None else ls.first_open
                 continue
             ans: Answer = run.oracle.ask(e, p, run.horizon)
+            if ans.outcome != "none":
+                alive.append(e)
             if ans.outcome == "undecided":
                 run.undecided.append(f"decoy E={sorted(run.oracle.names_of(e))} P={p}: {ans.how}")
                 ls.first_open = p if ls.first_open is None else ls.first_open
@@ -139,7 +146,7 @@ def search_level(run: StationRun, ls: LevelSearch) -> None:
                     plans.append(build_plan(inst, best_loop, ans.decoy, ans.gamma))
         if plans:
             run.offer(min(plans, key=lambda pl: plan_key(inst, pl)), f"λ = {level.lam}, P = {p}")
-            level.plan_period = p
+            level.plan_period, level.plan_observations = p, alive
             level.upto = p - 1 if ls.first_open is None else ls.first_open - 1
             ls.done = True
             return

@@ -388,6 +388,19 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
                       "was not built: projected to outlast its budget" if run.milp.get("refused") else
                       "did not finish") + "), not proven minimal")
         result.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": prefix}
+        if not run.prefix_hidden:  # whole-run observations: what the prefix lower bound may rely on
+            result.stats["prefix_observations"] = _candidate_observations(run, inc)
+
+
+def _candidate_observations(run: _Run, inc: Plan) -> list[list[str]] | None:
+    """The observations ``E`` an opaque plan with the incumbent's ``(J, P)`` can show: the candidates of its
+    level at its period (a superset of the truth; None when the level was not scanned)."""
+    level = next((lv for lv in run.levels if lv.lam == inc.J_rho and lv.observations), None)
+    if level is None:
+        return None
+    if level.plan_period == inc.period:  # every candidate at this period was decided: the refuted ones drop out
+        return sorted(sorted(run.oracle.names_of(e)) for e in level.plan_observations)
+    return sorted(sorted(run.oracle.names_of(e)) for e, st in level.observations.items() if inc.period in st)
 
 
 def _finish(result: Result, run: _Run | None, t0: float) -> Result:
