@@ -62,7 +62,7 @@ def summary(rows: list[dict[str, object]]) -> list[str]:
     for name in dict.fromkeys(str(r["family"]) for r in rows):
         mine = [r for r in rows if r["family"] == name]
         ref = max((int(r["states"]) for r in mine if r.get("finishes")), default=None)  # type: ignore[call-overload]
-        milp = max((int(r["states"]) for r in mine if r["milp_status"] == "optimal"),  # type: ignore[call-overload]
+        milp = max((int(r["states"]) for r in mine if r["milp_status"] in ("optimal", "optimal_jp")),  # type: ignore[call-overload]
                    default=None)
         ratio = f"{milp / ref:.1f}×" if ref and milp else "–"
         out.append(f"| `{name}` | {ref if ref is not None else 'none'} | {milp if milp is not None else 'none'} "
@@ -75,7 +75,7 @@ def _global_sizes(path: Path) -> dict[str, set[int]]:
         rows = list(csv.DictReader(fh))
     found: dict[str, set[int]] = {}
     for r in rows:
-        if r["method"] == "milp" and r["status"] == "optimal":
+        if r["method"] == "milp" and r["status"] in ("optimal", "optimal_jp"):
             found.setdefault(r["family"], set()).add(int(r["size"]))
     return found
 

@@ -28,7 +28,7 @@ from typing import Any
 
 from benchmarks.suites import CURRENT_SERIES, NEW_DEFAULT_SERIES, run_id_options, series_label
 
-PROVEN = ("optimal", "optimal_within_bounds", "infeasible", "infeasible_within_bounds")
+PROVEN = ("optimal", "optimal_jp", "optimal_within_bounds", "infeasible", "infeasible_within_bounds")
 FAILED = ("timeout", "crashed", "error")
 
 
@@ -90,7 +90,7 @@ def load(paths: Iterable[str | Path]) -> list[Run]:
                 if r.get("run_id"):
                     rows[r["run_id"]] = r
     with_plan = {(r["family"], r["size"], r["seed"]) for r in rows.values()
-                 if r["status"] in ("optimal", "optimal_within_bounds", "feasible") and r.get("objective") not in ("", None)}
+                 if r["status"] in ("optimal", "optimal_jp", "optimal_within_bounds", "feasible") and r.get("objective") not in ("", None)}
 
     def refuted(r: dict[str, str]) -> bool:
         # A MILP claim bounded by max_period is not refuted by a plan whose period the CSV does not record.
@@ -234,12 +234,12 @@ def disagreements(runs: list[Run]) -> list[str]:
     for r in runs:
         by_inst[r.instance_key].append(r)
     for key, rs in sorted(by_inst.items()):
-        plans = [r for r in rs if r["status"] in ("optimal", "optimal_within_bounds", "feasible") and r.num("objective") is not None]
+        plans = [r for r in rs if r["status"] in ("optimal", "optimal_jp", "optimal_within_bounds", "feasible") and r.num("objective") is not None]
         for r in plans:
             k = r.num("known_optimum")
-            if r["status"] in ("optimal", "optimal_within_bounds") and k is not None and r.num("objective") != k:
+            if r["status"] in ("optimal", "optimal_jp", "optimal_within_bounds") and k is not None and r.num("objective") != k:
                 notes.append(f"`{r['run_id']}`: 'optimal' J={r['objective']} but the known optimum is {r['known_optimum']}")
-        milp_opt = [r for r in rs if r["method"] == "milp" and r["status"] in ("optimal", "optimal_within_bounds")]
+        milp_opt = [r for r in rs if r["method"] == "milp" and r["status"] in ("optimal", "optimal_jp", "optimal_within_bounds")]
         for m in milp_opt:
             better = [p for p in plans if (p.num("objective") or 0) < (m.num("objective") or 0)]
             for p in better:
@@ -387,7 +387,7 @@ def plot_price_of_opacity(runs: list[Run], path: Path) -> None:
     fams = sorted({r["family"] for r in runs})
     best: dict[tuple[str, int, int], Run] = {}
     for r in runs:  # one point per instance, from a MILP proof (enumeration's "optimal" is not a proof)
-        if r["method"] == "milp" and r.solved and r["status"] in ("optimal", "optimal_within_bounds") and r.num("price_of_opacity"):
+        if r["method"] == "milp" and r.solved and r["status"] in ("optimal", "optimal_jp", "optimal_within_bounds") and r.num("price_of_opacity"):
             best.setdefault(r.instance_key, r)
     for i, fam in enumerate(fams):
         pts = sorted((r.num("ts_states") or 0, r.num("price_of_opacity") or 0) for k, r in best.items() if k[0] == fam)

@@ -47,7 +47,7 @@ COLUMNS: tuple[str, ...] = (
 )
 """The CSV schema, in order.  Changing it breaks resumption of old files: tests pin it."""
 
-PROVEN = ("optimal", "optimal_within_bounds", "infeasible", "infeasible_within_bounds")
+PROVEN = ("optimal", "optimal_jp", "optimal_within_bounds", "infeasible", "infeasible_within_bounds")
 """Statuses that count as "finished": a proof either way (within the run's reported bounds)."""
 
 Execute = Callable[[Task, Callable[[dict[str, Any]], None]], dict[str, Any]]

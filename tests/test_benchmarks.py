@@ -150,7 +150,7 @@ def test_tiny_suite_end_to_end(tmp_path: Path) -> None:
     assert main(["--suite", "tiny", "--out", str(out), "--quiet"]) == 0
     rows = _rows(out)
     assert _header(out) == COLUMNS and len(rows) == len(get_suite("tiny").tasks())
-    assert {r["status"] for r in rows} <= {"optimal", "optimal_within_bounds"}
+    assert {r["status"] for r in rows} <= {"optimal", "optimal_jp", "optimal_within_bounds"}
     assert {r["status"] for r in rows if r["method"] in ("reference", "enumeration")} == {"optimal_within_bounds"}
     for r in rows:  # every method agrees on these tiny instances, and the known optimum holds
         same = [s for s in rows if s["instance"] == r["instance"]]
@@ -297,7 +297,7 @@ def test_independent_maps_are_valid_instances_and_their_answers_certify(kind: st
     assert sum(1 for q in inst.states if inst.label(q)) == 6
     for obs in ("set", "sequence"):
         row = independent_maps.run(kind, size, 0, obs, 30.0)
-        assert row["status"] in ("optimal", "optimal_within_bounds", "feasible", "infeasible")
+        assert row["status"] in ("optimal", "optimal_jp", "optimal_within_bounds", "feasible", "infeasible")
         assert row["J_rho"] is None or row["certified"]
     with pytest.raises(ValueError, match="grid8"):
         independent_maps.build("hex", size, 0)

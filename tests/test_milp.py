@@ -209,7 +209,9 @@ def test_golden_instances_give_their_expected_optimum(path: Path) -> None:
     inst = mo.load_instance(path)
     expected = inst._cache["expected"]
     r = mo.solve(inst, method="milp")
-    assert r.status == Status.OPTIMAL and r.plan is not None, r.message
+    # global in (J, P); optimal_jp where the prefix cost is not proven minimal (then it says how far it may be)
+    assert r.status in (Status.OPTIMAL, Status.OPTIMAL_JP) and r.plan is not None, r.message
+    assert r.prefix_proven is (r.status == Status.OPTIMAL) and r.prefix_bound <= r.plan.prefix_cost
     got = {"J_star": r.J_star, "J_rho": r.plan.J_rho, "period": r.plan.period, "gamma": r.plan.gamma, "k": r.plan.k}
     assert {k: got[k] for k in expected if k in got} == {k: v for k, v in expected.items() if k in got}
     assert mo.certify(inst, r.plan).ok

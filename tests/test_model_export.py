@@ -60,7 +60,7 @@ def test_station_model_export_has_the_answer_as_optimum(path: str, suffix: str, 
     inst = mo.load_instance(path)
     out = tmp_path / f"model{suffix}"
     r = mo.solve(inst, write_model=str(out))
-    assert r.status == mo.Status.OPTIMAL and out.exists()
+    assert r.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and out.exists()  # _JP: prefix not proven
     head = " ".join(line.lstrip("\\* ") for line in out.read_text().splitlines()[:6])
     assert "proven level" in head
     expected = r.stats["milp"]["exported_objective"]
@@ -77,7 +77,7 @@ def test_lazy_master_export_has_the_answer_as_optimum(tmp_path: Path) -> None:
     inst = mo.load_instance("models/case_study.yaml")
     out = tmp_path / "master.lp"
     r = mo.solve(inst, formulation="lazy", write_model=str(out))
-    assert r.status == mo.Status.OPTIMAL and out.exists()
+    assert r.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and out.exists()  # _JP: prefix not proven
     text = " ".join(line.lstrip("\\* ") for line in out.read_text().splitlines()[:6])
     k_j, k_p = (int(x) for x in re.search(r"objective = (\d+)\*J_rho \+ (\d+)\*P", text).groups())
     for value in (_highs(out), _cbc(out), _glpk(out, tmp_path)):

@@ -24,7 +24,7 @@ def key(r: mo.Result) -> tuple | None:
 def test_set_optimum_with_a_word_decoy_is_the_sequence_optimum_on_a_map() -> None:
     inst = family("gridmap_close", 10, 0).with_options(observation="sequence")
     r = mo.solve(inst)
-    assert r.status is mo.Status.OPTIMAL and r.scope == "global"
+    assert r.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and r.scope == "global"  # _JP: prefix unproven
     assert r.stats["set_relaxation"]["outcome"] == "sequence optimum = set optimum"
     assert mo.certify(inst, r.plan).ok
     s = mo.solve(inst.with_options(observation="set"))

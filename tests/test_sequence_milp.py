@@ -160,7 +160,7 @@ def test_word_helpers() -> None:
 def test_support_found_through_a_costlier_prefix() -> None:
     inst = prefix_order_instance()
     default = mo.solve(inst, method="milp")  # the set model's own-decoy run has the set optimum's key: global
-    assert default.status == mo.Status.OPTIMAL and default.certificate.ok
+    assert default.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and default.certificate.ok
     assert (default.plan.J_rho, default.plan.period) == (4, 4)
     r = mo.solve(inst, method="milp", set_relaxation=False)  # the lazy engine's support check on its own
     assert r.status == mo.Status.OPTIMAL and r.certificate.ok
