@@ -163,7 +163,7 @@ def test_support_found_through_a_costlier_prefix() -> None:
     assert default.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and default.certificate.ok
     assert (default.plan.J_rho, default.plan.period) == (4, 4)
     r = mo.solve(inst, method="milp", set_relaxation=False)  # the lazy engine's support check on its own
-    assert r.status == mo.Status.OPTIMAL and r.certificate.ok
+    assert r.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and r.certificate.ok  # _JP: prefix unproven
     p = r.plan
     assert (p.J_rho, p.period) == (4, 4) and p.rho.prefix == ("q0", "y1", "y2")
     assert r.stats["sequence"]["support_found"] >= 1, "the test no longer reaches the support check"
