@@ -112,18 +112,19 @@ def test_a_note_never_asks_for_a_time_limit_that_was_given() -> None:
 
 
 def _timed_cases() -> list[mo.Instance]:
-    """30 seeded small instances: random graphs, maps and long-period cycles, the cycles in the sequence model
-    (where the most phases run: set relaxation, bigram lift, letter pairs, lazy engine)."""
+    """30 seeded small instances that reach the time limit of 1 s: long-period cycles in both observation models
+    (the sequence model runs the most phases: set relaxation, bigram lift, letter pairs, lazy engine)."""
     from milp_opacity.errors import InstanceError
     from milp_opacity.ts.generators import random_cycle_instance
 
-    out = [random_instance(s) for s in range(10)] + [random_map_instance(s) for s in range(10)]
-    for s in range(10, 30):
+    out = []
+    for s in range(40):
         try:
-            out.append(random_cycle_instance(s).with_options(observation="sequence"))
+            inst = random_cycle_instance(s)
         except InstanceError:
             continue
-        if len(out) == 30:
+        out += [inst, inst.with_options(observation="sequence")]
+        if len(out) >= 30:
             break
     return out
 
@@ -131,6 +132,8 @@ def _timed_cases() -> list[mo.Instance]:
 @pytest.mark.slow
 def test_the_time_limit_holds_within_a_tenth_and_a_second() -> None:
     import time
+
+    import milp_opacity.solvers.milp  # noqa: F401 - the clock starts once the method is loaded (Pyomo, SciPy: seconds)
 
     limit, over = 1.0, []
     for inst in _timed_cases():
