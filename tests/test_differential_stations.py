@@ -119,7 +119,9 @@ def test_golden_instances_are_solved_globally() -> None:
         if not expected:
             continue
         r = mo.solve(inst)
-        assert r.status == mo.Status.OPTIMAL and r.bounds == {}, (path, r.status, r.message)
+        # every period; optimal_jp where the prefix cost is not proven minimal (the result says by how much)
+        assert r.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and r.bounds == {}, (path, r.status, r.message)
+        assert r.prefix_proven is (r.status == mo.Status.OPTIMAL), path
         assert r.objective == expected["J_rho"], path
         if "period" in expected:
             assert r.plan is not None and r.plan.period == expected["period"], path
