@@ -106,9 +106,9 @@ def test_a_note_asks_for_the_limit_that_stopped_the_search() -> None:
 @pytest.mark.slow
 def test_a_note_never_asks_for_a_time_limit_that_was_given() -> None:
     r = mo.solve(family("grid", 3, 1), time_limit=2, price_of_opacity=False)
-    assert "give a time limit" not in r.message
-    if r.status.is_bounded:
-        assert "longer time limit" in r.message
+    # the decoy scan stops inside its event search: the periods it decided before are still a proof
+    assert r.status == mo.Status.INFEASIBLE_WITHIN_BOUNDS and r.bounds["max_period"] >= 1, (r.status, r.message)
+    assert "give a time limit" not in r.message and "longer time limit" in r.message
 
 
 def _timed_cases() -> list[mo.Instance]:
