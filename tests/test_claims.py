@@ -143,3 +143,11 @@ def test_the_time_limit_holds_within_a_tenth_and_a_second() -> None:
         if wall > 1.1 * limit + 1:
             over.append((inst.name, round(wall, 2), r.stats.get("stopped_in")))
     assert not over, over
+
+
+def test_the_prefix_claim_is_in_the_instances_units() -> None:
+    """Weights with a common factor are solved divided by it; the prefix bound comes back multiplied."""
+    inst = lead_in()
+    tripled = mo.Instance(**{**inst.to_dict(), "edges": [(s, t, 3 * w) for (s, t), w in inst.edges.items()]})
+    r = mo.solve(tripled, price_of_opacity=False)
+    assert r.status == mo.Status.OPTIMAL and r.plan.prefix_cost == 15 and r.prefix_bound == 15

@@ -28,9 +28,12 @@ GRACE = 0.2
 """Seconds the bound may take after a solve used its whole time limit (the product is usually cached)."""
 
 
-def settle_prefix(instance: Instance, method: str, result: Result, deadline: limits.Deadline) -> None:
+def settle_prefix(instance: Instance, method: str, result: Result, deadline: limits.Deadline, scale: int = 1) -> None:
     """Set ``result.prefix_proven`` / ``prefix_bound`` for an optimality claim; a global claim whose prefix is
-    not proven minimal becomes :attr:`Status.OPTIMAL_JP` (optimal in ``(J_ρ, P)`` over every run)."""
+    not proven minimal becomes :attr:`Status.OPTIMAL_JP` (optimal in ``(J_ρ, P)`` over every run).
+
+    ``instance`` may be the one the method solved, with weights divided by ``scale`` (its product is cached
+    there); the result is in the original units (``scale`` times those)."""
     plan = result.plan
     if plan is None or not result.status.is_optimal or method == "unconstrained":
         return
@@ -46,7 +49,8 @@ def settle_prefix(instance: Instance, method: str, result: Result, deadline: lim
     grace = limits.Deadline.after(None if left is None else max(left, GRACE))
     try:
         with limits.active(grace):
-            lb = prefix_lower_bound(instance, int(plan.J_rho), result.stats.get("prefix_observations"))
+            lb = prefix_lower_bound(instance, int(plan.J_rho) // scale, result.stats.get("prefix_observations"))
+            lb = None if lb is None else lb * scale
     except limits.TimeLimitReached:
         lb = None
     result.prefix_bound = None if lb is None else min(lb, cost)

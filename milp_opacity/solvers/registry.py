@@ -116,7 +116,9 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
     options = validate_options(method, specs, options)
     t0 = time.perf_counter()
     deadline = limits.Deadline.after(options.get("time_limit"))
-    result = _solve_scaled(instance, method, fn, specs, options, deadline)
+    g = weight_gcd(instance)
+    solved_on = scaled_instance(instance, g) if g > 1 else instance  # the product the method built is cached on it
+    result = _solve_scaled(instance, solved_on, g, method, fn, specs, options, deadline)
     if chosen_by_default and method != DEFAULT_METHOD:
         result.message = (f"method {method!r} chosen by default: 'milp' encodes the set observation model and "
                           f"this instance uses {instance.observation!r}" + ("; " + result.message if result.message else ""))
@@ -132,7 +134,7 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
         except (OpacityError, limits.TimeLimitReached):
             pass
     _settle_bounds(result)
-    settle_prefix(instance, method, result, deadline)  # optimal = (J_rho, P, prefix cost); else optimal_jp
+    settle_prefix(solved_on, method, result, deadline, g)  # optimal = (J_rho, P, prefix cost); else optimal_jp
     return result
 
 
@@ -150,11 +152,10 @@ def _settle_bounds(result: Result) -> None:
         result.gap = (result.objective - result.bound) / result.objective
 
 
-def _solve_scaled(instance: Instance, method: str, fn: Callable[..., Result], specs: dict[str, OptionSpec],
+def _solve_scaled(instance: Instance, target: Instance, g: int, method: str, fn: Callable[..., Result], specs: dict[str, OptionSpec],
                   options: dict[str, Any], deadline: limits.Deadline) -> Result:
-    """Run the method on the instance with weights divided by their gcd, within ``deadline``; original units back."""
-    g = weight_gcd(instance)
-    target = scaled_instance(instance, g) if g > 1 else instance
+    """Run the method on ``target`` (the instance with weights divided by their gcd ``g``), within ``deadline``;
+    the answer in the original units."""
     if g > 1:
         options = scale_options(options, [k for k, spec in specs.items() if spec.unit == "time"], g)
     with limits.active(deadline), limits.interrupt_guard(), limits.watchdog(deadline):
