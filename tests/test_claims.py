@@ -108,7 +108,8 @@ def test_a_note_never_asks_for_a_time_limit_that_was_given() -> None:
     r = mo.solve(family("grid", 3, 1), time_limit=2, price_of_opacity=False)
     # the decoy scan stops inside its event search: the periods it decided before are still a proof
     assert r.status == mo.Status.INFEASIBLE_WITHIN_BOUNDS and r.bounds["max_period"] >= 1, (r.status, r.message)
-    assert "give a time limit" not in r.message and "longer time limit" in r.message
+    assert "give a time limit" not in r.message and "raise the time limit" in r.message
+    assert "raise option max_period" not in r.summary()  # max_period did not stop it: the station horizon did
 
 
 def _timed_cases() -> list[mo.Instance]:

@@ -244,7 +244,9 @@ class Result:
         head = f"status: {self.claim()}"
         lines = [f"method: {self.method}" + (f" ({self.solver})" if self.solver else ""),
                  f"{head} (stopped: {self.termination.value})"]
-        if self.status.is_bounded and self.bounds:
+        if self.status.is_bounded and self.bounds and "raise the time limit" in self.message:
+            lines.append("  not a global answer: the time limit ended the search (see the note)")
+        elif self.status.is_bounded and self.bounds:
             lines.append("  not a global answer: raise option " + " / ".join(self.bounds) + " to search further")
         if self.message:
             lines.append(f"note: {self.message}")

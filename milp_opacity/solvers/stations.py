@@ -132,7 +132,7 @@ class _Run:
         if self.time_limit is None:
             return (f"give a time limit (without one the search horizon grows to {HORIZON_GROWTH} times its first "
                     "value) or a larger max_period")
-        return f"a longer time limit lets the search horizon grow (it reached P ≤ {self.horizon})"
+        return f"raise the time limit to let the search horizon grow (it reached P ≤ {self.horizon})"
 
     def bits(self, observed: frozenset[str]) -> int:
         return sum(1 << i for i, a in enumerate(self.names) if a in observed)
