@@ -3,7 +3,8 @@
 Contract (README.md, docs/semantics.md): ``solve`` exits 0 on a global answer
 (a globally optimal plan, or a proof that no opaque plan exists), 4 on a bounded
 answer (optimal, or infeasible, within the reported bounds), 5 on a certified
-plan whose optimality is not proven, 1 when there is no plan and no proof (or the
+plan whose optimality is not proven, 6 on a plan optimal in ``(J_rho, P)`` over every run
+whose prefix cost is not proven minimal (status ``optimal_jp``), 1 when there is no plan and no proof (or the
 plan fails certification; for ``check``: the plan fails), 2 on bad input or usage
 (one line ``milp-opacity: error: <message>`` on stderr, never a traceback), 3 on
 an internal error (a bug; ``--verbose`` shows the traceback), 130 when
@@ -33,13 +34,15 @@ from milp_opacity.errors import OpacityError, UnknownMethodError
 
 PROG = "milp-opacity"
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
-EXIT_BOUNDED, EXIT_FEASIBLE, EXIT_INTERRUPTED = 4, 5, 130
+EXIT_BOUNDED, EXIT_FEASIBLE, EXIT_OPTIMAL_JP, EXIT_INTERRUPTED = 4, 5, 6, 130
 
 
 def exit_code(status: Any) -> int:
     """The exit code of ``solve`` for a result status: a script tells global from bounded answers by it alone."""
     from milp_opacity.solvers.result import Status
 
+    if status == Status.OPTIMAL_JP:  # optimal in (J, P) over every run; the prefix cost not proven minimal
+        return EXIT_OPTIMAL_JP
     if status.is_global:
         return EXIT_OK
     if status.is_bounded:
@@ -164,6 +167,16 @@ def _load_plan(path: str) -> Any:
     return Plan.load(path)
 
 
+def _saved_result(path: str) -> Any:
+    """The saved Result at ``path`` (None for a bare plan file): ``check`` shows its claim."""
+    from milp_opacity.solvers.result import Result
+
+    try:
+        return Result.load(path)
+    except OpacityError:
+        return None
+
+
 # ---------------------------------------------------------------------------
 # commands
 
@@ -247,11 +260,18 @@ def cmd_check(args: argparse.Namespace) -> int:
     if note:
         _warn(note)
     cert = certify(instance, plan, opacity=not args.run_only)
+    saved = _saved_result(args.plan)  # a saved Result: what it claims about the plan, shown beside the certificate
     if args.json:
-        sys.stdout.write(_dumps(cert.to_dict()))
+        out = cert.to_dict()
+        if saved is not None:
+            out["claim"] = {"status": saved.status.value, "prefix_proven": saved.prefix_proven,
+                            "prefix_bound": saved.prefix_bound, "text": saved.claim()}
+        sys.stdout.write(_dumps(out))
     else:
         print(f"instance: {instance.name} from {args.file}")
         print(f"plan: {args.plan}")
+        if saved is not None:
+            print(f"claim of the saved result: {saved.claim()}")
         print(plan.summary())
         print(cert)
         if args.verbose:
@@ -335,7 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         description="Opacity-preserving optimal path planning for LTL missions (see README.md and docs/).",
         epilog="exit codes (solve): 0 global answer (optimal, or infeasible), 4 bounded answer (optimal or infeasible "
-               "within the reported bounds), 5 feasible plan (optimality not proven), 1 no plan and no proof / plan "
+               "within the reported bounds), 5 feasible plan (optimality not proven), 6 optimal in (J, P) over every run, "
+               "prefix cost not proven minimal, 1 no plan and no proof / plan "
                "fails certification, 2 bad input or usage, 3 internal error, 130 interrupted; check: 0 the plan "
                "certifies, 1 it does not",
     )

@@ -126,6 +126,15 @@ class _Run:
             return True
         return False
 
+    def further(self) -> str:
+        """How to search further than this run did: never "give a time limit" to a user who gave one."""
+        if self.max_period is not None and self.horizon >= self.max_period:
+            return f"raise max_period (the search reached its limit {self.max_period})"
+        if self.time_limit is None:
+            return (f"give a time limit (without one the search horizon grows to {HORIZON_GROWTH} times its first "
+                    "value) or a larger max_period")
+        return f"raise the time limit to let the search horizon grow (it reached P ≤ {self.horizon})"
+
     def bits(self, observed: frozenset[str]) -> int:
         return sum(1 << i for i, a in enumerate(self.names) if a in observed)
 
@@ -303,9 +312,10 @@ def _decoy_existence(run: _Run, observations: list[int]) -> None:
     lo, first_open = 1, None
     while True:
         for p, es in scan_periods(sets, lo, run.horizon):
+            # every period below p is decided: a stop inside a phase (TimeLimitReached) keeps this proof
+            run.decoy_upto = max(run.decoy_upto, p - 1 if first_open is None else first_open - 1)
             for e in es:
                 if run.out_of_time():
-                    run.decoy_upto = p - 1 if first_open is None else first_open - 1
                     return
                 ans = run.oracle.ask(e, p, run.horizon)
                 if ans.outcome == "found":
@@ -345,7 +355,7 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
             if not math.isinf(run.decoy_upto):
                 result.bounds = {"max_period": int(run.decoy_upto)}
                 result.message = (f"no opaque plan with period ≤ {int(run.decoy_upto)} (no decoy has such a period); "
-                                  "longer periods are not excluded: raise max_period or give a time limit")
+                                  f"longer periods are not excluded: {run.further()}")
             else:
                 result.message = "no decoy exists for any observation and period: no opaque plan (exact)"
         else:
@@ -369,7 +379,7 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
         result.status = Status.OPTIMAL
         result.bounds = {"max_period": int(bound)}
         result.message = (f"optimal among plans with period ≤ {int(bound)}; a plan with smaller J_rho and a longer "
-                          "period is not excluded: raise max_period or give a time limit to search further")
+                          f"period is not excluded: {run.further()}")
     else:
         result.status = Status.FEASIBLE
         why = "; ".join(run.undecided[:3]) if run.undecided else (
@@ -378,6 +388,19 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
     if result.status == Status.OPTIMAL:
         prefix = prefix_claim(run, inc.prefix_cost, int(inc.J_rho), inc.period)
         result.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": prefix}
+        if not run.prefix_hidden:  # whole-run observations: what the prefix lower bound may rely on
+            result.stats["prefix_observations"] = _candidate_observations(run, inc)
+
+
+def _candidate_observations(run: _Run, inc: Plan) -> list[list[str]] | None:
+    """The observations ``E`` an opaque plan with the incumbent's ``(J, P)`` can show: the candidates of its
+    level at its period (a superset of the truth; None when the level was not scanned)."""
+    level = next((lv for lv in run.levels if lv.lam == inc.J_rho and lv.observations), None)
+    if level is None:
+        return None
+    if level.plan_period == inc.period:  # every candidate at this period was decided: the refuted ones drop out
+        return sorted(sorted(run.oracle.names_of(e)) for e in level.plan_observations)
+    return sorted(sorted(run.oracle.names_of(e)) for e, st in level.observations.items() if inc.period in st)
 
 
 def _milp_stats(result: Result, run: _Run) -> None:
