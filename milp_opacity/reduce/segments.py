@@ -224,6 +224,15 @@ class RhoLoops:
             return None
         return self._lasso(end, row, [(seg, w, False) for seg, w in steps], check=True)
 
+    def lasso_of(self, end: LoopEnd, row: tuple[int, int, int], steps: list[tuple[int, int]]) -> Lasso | None:
+        """The run ``prefix · loop^ω`` of the segment walk ``steps = [(segment, weight)]`` closing at ``end``
+        under prefix ``row``; None when the loop is a proper power (its period would be smaller)."""
+        return self._lasso(end, row, [(seg, w, False) for seg, w in steps], check=True)
+
+    def fitting_row(self, end: LoopEnd, observed: int) -> tuple[int, int, int] | None:
+        """The cheapest prefix row under which ``end``'s loop shows exactly ``observed`` (None: none does)."""
+        return self._row(end, observed)
+
     def _lasso(self, end: LoopEnd, row: tuple[int, int, int], steps: list[tuple[int, int, bool]],
                check: bool) -> Lasso | None:
         s = end.station

@@ -56,7 +56,7 @@ def default_max_period(inst: Instance) -> int:
     return 2 * sum(max((inst.weight(q, t) for t in succ[q]), default=0) for q in inst.states)
 
 
-FORMULATIONS = ("stations", "lazy", "decomposed", "monolithic")
+FORMULATIONS = ("stations", "lazy", "decomposed", "monolithic", "synthesizer")
 CONNECTIVITY = ("mixed", "cuts", "flow")  # mixed: flow for rho's loop, lazy cuts for the decoy's
 
 
@@ -79,7 +79,8 @@ CONNECTIVITY = ("mixed", "cuts", "flow")  # mixed: flow for rho's loop, lazy cut
                            check=check_model_path),  # raises OptionError itself: one message for both paths
     decoy_clocks=OptionSpec(bool, "monolithic formulation: lift the decoy's loop by pi- and gamma-clocks"),
     formulation=OptionSpec(str, "stations (station-graph engine), lazy (rho master + exact decoy oracle), "
-                           "decomposed or monolithic", choices=FORMULATIONS),
+                           "decomposed, monolithic, or synthesizer (one MILP per level over the station "
+                           "synthesizer, set model)", choices=FORMULATIONS),
     connectivity=OptionSpec(str, "loop connectivity: mixed (flow for rho, cuts for the decoy), cuts or flow",
                             choices=CONNECTIVITY),
     split_multiplicity=OptionSpec(bool, "solve the lazy master once per loop multiplicity"),
@@ -128,13 +129,16 @@ def solve_milp(
         pre.seed, pre.seed_from, pre.seed_stats = offer_reference_seed(instance, pre.seed, pre.seed_from, pre.floor,
                                                                        max_period, time_limit, t_start)
     fallback = ""
-    if formulation == "stations":
+    if formulation in ("stations", "synthesizer"):
         from milp_opacity.solvers.stations import solve_stations
+        from milp_opacity.solvers.synthesizer_milp import SynthesizerLevels
 
+        levels = SynthesizerLevels(solver, threads, verbose) if formulation == "synthesizer" else None
         try:
             return solve_stations(instance, solver=solver, time_limit=time_limit, max_period=max_period,
                                   verbose=verbose, max_iterations=max_iterations, decode_budget=decode_budget,
-                                  threads=threads, write_model=write_model)
+                                  threads=threads, write_model=write_model, level_search=levels,
+                                  formulation=formulation)
         except (UnsupportedError, PeriodSetTooLarge) as exc:  # not compressible, or too large: the lifted one can
             fallback = f"station engine not applicable ({exc}); solved with formulation='lazy'"
             log.info(fallback)
@@ -271,7 +275,7 @@ def _station_answer(oracle: DecoyOracle | None, observed: frozenset[str], period
 def _check_options(instance: Instance, max_period: int | None, max_gap: int | None, max_iterations: int,
                    connectivity: str, formulation: str) -> None:
     """Refuse what the engine cannot do, naming what is allowed."""
-    if instance.observation == "sequence" and formulation in ("decomposed", "monolithic"):
+    if instance.observation == "sequence" and formulation in ("decomposed", "monolithic", "synthesizer"):
         raise UnsupportedError(
             f"formulation {formulation!r} encodes the 'set' observation model only; this instance uses 'sequence': "
             "use formulation='lazy' (what the default 'stations' runs for it)")

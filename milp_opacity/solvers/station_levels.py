@@ -6,6 +6,7 @@ the oracle for a decoy."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -67,10 +68,14 @@ class LevelSearch:
 
 
 def lexicographic_search(run: StationRun, segs: SegmentGraph, prefixes: Any, observations: list[int],
-                          j_star: int) -> None:
+                          j_star: int, decide: Callable[[StationRun, LevelSearch], None] | None = None) -> None:
     """Walk ``λ`` (candidate values of ``J_ρ``) upwards and, at each, its candidate periods upwards, one search
     horizon at a time: every level below the incumbent's ``J`` is scanned up to the horizon before the
-    horizon grows, so a time limit always leaves the largest bounded claim the time allowed."""
+    horizon grows, so a time limit always leaves the largest bounded claim the time allowed.
+
+    ``decide(run, ls)`` scans one level up to the horizon (default :func:`search_level`, candidate by
+    candidate; ``formulation="synthesizer"`` passes one MILP per level, solvers/synthesizer_milp.py)."""
+    decide = search_level if decide is None else decide
     lam_values = segs.all_weights()
     obs_set = set(observations)
     searches: dict[int, LevelSearch] = {}
@@ -90,7 +95,7 @@ def lexicographic_search(run: StationRun, segs: SegmentGraph, prefixes: Any, obs
                 ls = searches[lam] = LevelSearch(level, rl, sets)
             if not ls.done:
                 progress.report("stations", best=run.incumbent.J_rho, bound=lam, level=run.horizon, J=lam)
-                search_level(run, ls)
+                decide(run, ls)
                 if run.stopped is not None:
                     return
                 open_below = open_below or not ls.done

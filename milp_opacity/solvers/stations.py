@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,6 +85,7 @@ class _Run:
     verbose: bool = False
     write_model: str | None = None
     milp: dict[str, Any] = field(default_factory=lambda: {"solves": 0, "solve_time": 0.0, "build_time": 0.0})
+    synthesizer: dict[str, Any] = field(default_factory=dict)  # formulation="synthesizer": its level MILPs
     _opt: Any = None
 
     def backend(self) -> Any:
@@ -149,7 +151,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
                    decode_budget: int = 200_000, threads: int | None = None,
                    write_model: str | None = None, collect: dict[str, Any] | None = None,
                    prefix_hidden: frozenset[str] = frozenset(), global_only: bool = False,
-                   prefix_milp: bool = True) -> Result:
+                   prefix_milp: bool = True, level_search: Callable[..., None] | None = None,
+                   formulation: str = "stations") -> Result:
     """The station engine (module docstring); raises UnsupportedError when the map cannot be compressed.
 
     ``collect`` (a dict) receives ``own_decoys``: the decoys offered as plans by themselves (ρ = ξ), filled
@@ -168,7 +171,10 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     global answer or nothing, quickly (the sequence model's relaxations).
 
     ``prefix_milp=False``: no station MILP for the cheapest prefix (the prefix-cost tie-break is then not
-    proven; for the bigram lift, whose prefix costs do not transfer, and whose MILPs can be large)."""
+    proven; for the bigram lift, whose prefix costs do not transfer, and whose MILPs can be large).
+
+    ``level_search(run, ls)``: how one level is scanned (default: candidate by candidate); ``formulation``
+    names the engine in ``stats`` (``"synthesizer"``: one MILP per level, solvers/synthesizer_milp.py)."""
     from milp_opacity.solvers.unconstrained import solve_unconstrained
 
     t0 = time.perf_counter()
@@ -176,7 +182,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     j_star = base.objective
     result = Result(method="milp", status=Status.UNKNOWN, termination=Termination.COMPLETED, solver=solver,
                     J_star=j_star)
-    result.stats["formulation"] = "stations"
+    result.stats["formulation"] = formulation
     if base.status == Status.INFEASIBLE or j_star is None or math.isinf(j_star):
         result.status = Status.INFEASIBLE
         result.message = "no run satisfies φ ∧ GF π at all (" + (base.message or "unconstrained planner") + ")"
@@ -216,7 +222,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
         if run.incumbent is None:
             _decoy_existence(run, observations)
         if run.incumbent is not None and run.stopped is None:
-            lexicographic_search(run, segs, prefixes, observations, int(j_star))
+            lexicographic_search(run, segs, prefixes, observations, int(j_star), level_search)
         if run.incumbent is not None and not run.milp["solves"] and run.prefix_milp and not run.out_of_time():
             final_level_by_milp(run, segs, prefixes)
     except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent; report what is proven
@@ -387,6 +393,8 @@ def _finish(result: Result, run: _Run | None, t0: float) -> Result:
                             undecided=len(run.undecided),
                             exact_decoy_model=run.oracle.exact.stats if run.oracle.exact else {},
                             final_horizon=run.horizon)
+        if run.synthesizer:
+            result.stats["synthesizer"] = run.synthesizer
         result.log = "\n".join(run.log)
     result.wall_time = time.perf_counter() - t0
     return result.settle_scope()

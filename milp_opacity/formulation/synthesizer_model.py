@@ -1,0 +1,387 @@
+"""The synthesizer MILP of one level ``λ``: ρ's and a decoy ξ's suffix cycles over the station synthesizer.
+
+``formulation="synthesizer"`` (docs/synthesizer_milp.md).  Both cycles are closed walks of graphs built on the
+station graph (:mod:`milp_opacity.reduce.stations`), whose states carry the summary the rest of the problem
+reads — the observable bits shown so far and the automaton relation composed so far:
+
+* ρ walks the monitor graph of its π-segments ``≤ λ`` at an entry π-station
+  (:class:`~milp_opacity.reduce.segments.RhoLoops`): its arcs are whole segments, so ``J_ρ ≤ λ`` holds by
+  construction and visits of π are the segment ends;
+* ξ walks, from a π-station ``x``, the (station, shown, relation) graph that stops at the next π-station
+  (:func:`single_visit_graphs`): one π-position per cycle.  Its γ-positions are counted by a linear row.
+
+A walk's *end* (a state at its start station) with a prefix row ``(b, S)`` of
+:class:`~milp_opacity.reduce.prefixes.StationPrefixes` is accepted iff the end's relation accepts from ``b``
+(:meth:`~milp_opacity.reduce.relations.Relation.accepts_from`), and it shows ``S ∪ shown``: the choice of
+an (end, row) pair is one binary, and acceptance and the shown set are constants of it.  Arc uses are counted
+per achievable weight, exactly (:func:`weight_terms`: the finite members plus, for a periodic tail
+``t + per·ℕ``, a count at ``t`` and a count of extra ``per``'s).  :func:`build_level_model` returns the
+model and the map :func:`decode` reads a solution back with.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyomo.environ as pyo
+
+from milp_opacity.reduce import bitsets
+from milp_opacity.reduce.monitor import MonitorGraph, explore
+from milp_opacity.reduce.periods import UPSet
+from milp_opacity.reduce.prefixes import StationPrefixes
+from milp_opacity.reduce.relations import Relation
+from milp_opacity.reduce.segments import RhoLoops
+from milp_opacity.reduce.stations import StationGraph
+
+MODEL_NAME = "synthesizer_level"
+
+
+@dataclass(frozen=True)
+class WeightTerms:
+    """The weights one arc use may have, up to a horizon: ``plain`` members, and tail starts ``t`` with ``t + per·j``."""
+
+    plain: tuple[int, ...]
+    tails: tuple[int, ...]
+    per: int
+
+
+def weight_terms(ws: UPSet | int, hi: int) -> WeightTerms:
+    """The members of ``ws`` a single use may take in a cycle of weight ``≤ hi`` (exact: every member ``≤ hi``
+    is ``plain`` or ``t + per·j`` for a listed ``t``, and every such number is a member)."""
+    if isinstance(ws, int):
+        return WeightTerms((ws,) if ws <= hi else (), (), 1)
+    plain = tuple(w for w in ws.elements(1, min(hi, ws.threshold - 1)))
+    if ws.is_finite():
+        return WeightTerms(plain, (), 1)
+    starts = [ws.threshold + int(r) for r in np.flatnonzero(bitsets.to_array(ws.tail, ws.period))]
+    return WeightTerms(plain, tuple(t for t in starts if 1 <= t <= hi), ws.period)
+
+
+@dataclass
+class WalkArc:
+    part: int  # the entry (station) whose graph holds it
+    u: int  # global node ids
+    v: int
+    base: int  # ρ: segment index; ξ: station arc index
+    terms: WeightTerms
+
+
+@dataclass
+class Choice:
+    """One (end, prefix row) pair a walk may close with: where, what the whole run shows, and which row."""
+
+    part: int
+    node: int
+    shown: int  # observable bits of the whole run (prefix row's and the cycle's)
+    row: tuple[int, int, int]
+    end: object  # ρ: the LoopEnd; ξ: the monitor state index
+
+
+@dataclass
+class Walks:
+    """One role's graphs (ρ or ξ) merged: nodes ``(part, state)`` numbered globally, arcs, starts, choices."""
+
+    role: str
+    starts: dict[int, int] = field(default_factory=dict)  # part -> start node
+    node_part: list[int] = field(default_factory=list)
+    node_station: list[int] = field(default_factory=list)
+    arcs: list[WalkArc] = field(default_factory=list)
+    choices: list[Choice] = field(default_factory=list)
+    graphs: dict[int, MonitorGraph] = field(default_factory=dict)
+    local: dict[int, int] = field(default_factory=dict)  # global node -> state index in its part's graph
+
+
+def single_visit_graphs(sg: StationGraph, obs_bits: list[int], pis: list[int]) -> dict[int, MonitorGraph]:
+    """Per π-station ``x``: the walks from ``x`` that stop at the first π-station, by (shown, relation)."""
+    n = sg.automaton.num_states
+    is_pi = set(pis)
+    out = {}
+    for x in pis:
+        out[x] = explore([(x, (0, Relation.identity(n)))], lambda v: sg.out_arcs[v], lambda a: sg.arcs[a].dst,
+                         lambda a: sg.arcs[a].weights,
+                         lambda m, a: (m[0] | obs_bits[sg.arcs[a].dst], m[1].then(sg.arcs[a].relation)),
+                         expand=lambda st: st[0] not in is_pi)
+    return out
+
+
+def _useful(mg: MonitorGraph, start: int, ends: set[int], usable: list[bool]) -> set[int]:
+    """States on some start-to-end walk through usable arcs (the rest can carry no flow of a valid cycle)."""
+    succ: dict[int, list[int]] = {}
+    pred: dict[int, list[int]] = {}
+    for i in range(mg.digraph.num_arcs):
+        if usable[i]:
+            u, v, _ = mg.digraph.arc(i)
+            succ.setdefault(u, []).append(v)
+            pred.setdefault(v, []).append(u)
+
+    def closure(seeds: set[int], nxt: dict[int, list[int]]) -> set[int]:
+        seen, todo = set(seeds), list(seeds)
+        while todo:
+            for y in nxt.get(todo.pop(), ()):
+                if y not in seen:
+                    seen.add(y)
+                    todo.append(y)
+        return seen
+
+    fwd = closure({start}, succ)
+    return fwd & (closure(ends & fwd, pred) | {start})
+
+
+def _add_part(walks: Walks, part: int, mg: MonitorGraph, start: int, ends: dict[int, list[Choice]],
+              terms: list[WeightTerms], station_of: list[int]) -> None:
+    usable = [bool(t.plain or t.tails) for t in terms]
+    keep = _useful(mg, start, set(ends), usable)
+    if not set(ends) & keep:
+        return
+    gid: dict[int, int] = {}
+    for s in sorted(keep):
+        gid[s] = len(walks.node_part)
+        walks.node_part.append(part)
+        walks.node_station.append(station_of[s])
+        walks.local[gid[s]] = s
+    walks.starts[part] = gid[start]
+    walks.graphs[part] = mg
+    for i in range(mg.digraph.num_arcs):
+        u, v, _ = mg.digraph.arc(i)
+        if usable[i] and u in keep and v in keep:
+            walks.arcs.append(WalkArc(part, gid[u], gid[v], mg.base_arc[i], terms[i]))
+    for s, chs in ends.items():
+        if s in keep:
+            for c in chs:
+                c.node = gid[s]
+                walks.choices.append(c)
+
+
+def rho_walks(rl: RhoLoops, hi: int, domain: UPSet) -> Walks:
+    """ρ's graphs at level ``rl.lam``: one per entry π-station, ends whose weight set meets ``domain``."""
+    walks = Walks("rho")
+    for s, (mg, _) in rl.graphs.items():
+        ends: dict[int, list[Choice]] = {}
+        for e in rl.ends:
+            if e.station != s or not (e.weights & domain):
+                continue
+            best: dict[int, tuple[int, int, int]] = {}
+            for row in e.rows:  # the cheapest row per shown set (rows are sorted cheapest first)
+                best.setdefault(e.shown | row[1], row)
+            ends[e.state] = [Choice(s, -1, shown, row, e) for shown, row in best.items()]
+        terms = [weight_terms(mg.digraph.arc(i)[2], min(hi, rl.lam)) for i in range(mg.digraph.num_arcs)]
+        _add_part(walks, s, mg, mg.index[(s, (0, Relation.identity(rl.segs.sg.automaton.num_states)))], ends,
+                  terms, [st[0] for st in mg.states])
+    return walks
+
+
+def xi_walks(graphs: dict[int, MonitorGraph], prefixes: StationPrefixes, hi: int) -> Walks:
+    """ξ's graphs (:func:`single_visit_graphs`) with the accepted (end, row) pairs at each π-station."""
+    walks = Walks("xi")
+    for x, mg in graphs.items():
+        n = prefixes.graph.automaton.num_states
+        start = mg.index[(x, (0, Relation.identity(n)))]
+        rows = prefixes.rows_at(x)
+        ends: dict[int, list[Choice]] = {}
+        for t in mg.at(x):
+            if t == start:
+                continue
+            shown, rel = mg.states[t][1]
+            best: dict[int, tuple[int, int, int]] = {}
+            for row in rows:
+                if rel.accepts_from(row[0]):
+                    best.setdefault(shown | row[1], row)
+            if best:
+                ends[t] = [Choice(x, -1, sh, row, t) for sh, row in best.items()]
+        terms = [weight_terms(mg.digraph.arc(i)[2], hi) for i in range(mg.digraph.num_arcs)]
+        _add_part(walks, x, mg, start, ends, terms, [st[0] for st in mg.states])
+    return walks
+
+
+@dataclass
+class LevelMap:
+    """What :func:`decode` needs besides the model: both roles' walks, the period values, the decoy names."""
+
+    rho: Walks
+    xi: Walks
+    periods: list[int]
+    n_obs: int
+    decoys: list[str]
+    stats: dict[str, int] = field(default_factory=dict)
+
+
+def _role_vars(m: pyo.ConcreteModel, w: Walks, hi: int) -> tuple[list[pyo.Expression], pyo.Expression]:
+    """Arc-use counts per weight for one role; returns each arc's use and the cycle's total weight."""
+    plain = [(a, j) for a, arc in enumerate(w.arcs) for j in range(len(arc.terms.plain))]
+    tails = [(a, j) for a, arc in enumerate(w.arcs) for j in range(len(arc.terms.tails))]
+    r = w.role
+    x = pyo.Var(plain, within=pyo.NonNegativeIntegers, bounds=lambda _, a, j: (0, hi // w.arcs[a].terms.plain[j]))
+    t = pyo.Var(tails, within=pyo.NonNegativeIntegers, bounds=lambda _, a, j: (0, hi // w.arcs[a].terms.tails[j]))
+    e = pyo.Var(tails, within=pyo.NonNegativeIntegers, bounds=lambda _, a, j: (0, hi // w.arcs[a].terms.per))
+    for name, var, doc in ((f"{r}_uses", x, "uses of arc a at its j-th plain weight"),
+                           (f"{r}_tail_uses", t, "uses of arc a at the start of its j-th periodic tail"),
+                           (f"{r}_tail_periods", e, "extra tail periods added to those uses (any split is a walk)")):
+        var.doc = doc
+        m.add_component(name, var)
+    use: list[list] = [[] for _ in w.arcs]
+    weight = []
+    for a, j in plain:
+        use[a].append(x[a, j])
+        weight.append(w.arcs[a].terms.plain[j] * x[a, j])
+    for a, j in tails:
+        use[a].append(t[a, j])
+        weight.append(w.arcs[a].terms.tails[j] * t[a, j] + w.arcs[a].terms.per * e[a, j])
+    m.add_component(f"{r}_tail_periods_need_uses", pyo.Constraint(
+        tails, rule=lambda _, a, j: e[a, j] <= (hi // w.arcs[a].terms.per) * t[a, j]))
+    return [sum(u) for u in use], sum(weight)
+
+
+def _walk_constraints(m: pyo.ConcreteModel, w: Walks, use: list, hi: int) -> None:
+    """flow_<role>, one closed walk from a chosen root (single-commodity connectivity), its accepted end."""
+    r, A, N, C = w.role, range(len(w.arcs)), range(len(w.node_part)), range(len(w.choices))
+    parts = sorted(w.starts)
+    close = pyo.Var(C, within=pyo.Binary, doc="the (end, prefix row) pair the cycle closes with")
+    enter = pyo.Var(parts, within=pyo.Binary, doc="the entry station (root) of the cycle")
+    taken = pyo.Var(A, within=pyo.Binary, doc="arc a is in the cycle's support")
+    m.add_component(f"{r}_close", close)
+    m.add_component(f"{r}_enter", enter)
+    m.add_component(f"{r}_taken", taken)
+    m.add_component(f"{r}_accepting_end", pyo.Constraint(expr=sum(close[c] for c in C) == 1))
+    m.add_component(f"{r}_entry", pyo.Constraint(parts, rule=lambda _, p: enter[p] == sum(
+        close[c] for c in C if w.choices[c].part == p)))
+    cap = [max(1, hi // min(w.arcs[a].terms.plain + w.arcs[a].terms.tails)) for a in A]
+    m.add_component(f"{r}_use_needs_taken", pyo.Constraint(A, rule=lambda _, a: use[a] <= cap[a] * taken[a]))
+    m.add_component(f"{r}_taken_needs_use", pyo.Constraint(A, rule=lambda _, a: taken[a] <= use[a]))
+    m.add_component(f"{r}_in_its_entry", pyo.Constraint(A, rule=lambda _, a: taken[a] <= enter[w.arcs[a].part]))
+    into: list[list[int]] = [[] for _ in N]
+    out: list[list[int]] = [[] for _ in N]
+    for a, arc in enumerate(w.arcs):
+        out[arc.u].append(a)
+        into[arc.v].append(a)
+    root = {v: p for p, v in w.starts.items()}
+    ends: list[list[int]] = [[] for _ in N]
+    for c, ch in enumerate(w.choices):
+        ends[ch.node].append(c)
+
+    def balance(_: pyo.ConcreteModel, v: int) -> pyo.Expression:
+        src = enter[root[v]] if v in root else 0
+        return sum(use[a] for a in into[v]) - sum(use[a] for a in out[v]) == sum(close[c] for c in ends[v]) - src
+
+    m.add_component(f"flow_{r}", pyo.Constraint(N, rule=balance))
+    size = {p: sum(1 for q in w.node_part if q == p) for p in parts}
+    conn = pyo.Var(A, within=pyo.NonNegativeReals, bounds=lambda _, a: (0, size[w.arcs[a].part]),
+                   doc="single-commodity flow from the root: the support is one connected walk")
+    visited = pyo.Var(N, within=pyo.Binary, doc="node on the cycle")
+    m.add_component(f"{r}_conn", conn)
+    m.add_component(f"{r}_visited", visited)
+    m.add_component(f"{r}_conn_on_support", pyo.Constraint(
+        A, rule=lambda _, a: conn[a] <= size[w.arcs[a].part] * taken[a]))
+    m.add_component(f"{r}_visited_if_entered", pyo.Constraint(A, rule=lambda _, a: visited[w.arcs[a].v] >= taken[a]))
+    m.add_component(f"connected_{r}", pyo.Constraint(
+        [v for v in N if v not in root], rule=lambda _, v: sum(conn[a] for a in into[v]) - sum(
+            conn[a] for a in out[v]) == visited[v]))
+
+
+def build_level_model(rho: Walks, xi: Walks, periods: list[int], n_obs: int, pi_stations: set[int],
+                      gamma_stations: list[set[int]], decoys: list[str]) -> tuple[pyo.ConcreteModel, LevelMap]:
+    """One MILP for level ``λ`` (built into ``rho``) over the allowed ``periods``: minimise the common period."""
+    hi = max(periods)
+    m = pyo.ConcreteModel(name=MODEL_NAME)
+    Y = range(len(periods))
+    m.y = pyo.Var(Y, within=pyo.Binary, doc="the period is periods[i] (allowed values: the level's candidates)")
+    m.P = pyo.Var(within=pyo.NonNegativeIntegers, bounds=(min(periods), hi), doc="the common period")
+    m.period_domain = pyo.Constraint(expr=sum(m.y[i] for i in Y) == 1)
+    m.period_value = pyo.Constraint(expr=m.P == sum(periods[i] * m.y[i] for i in Y))
+    use_r, weight_r = _role_vars(m, rho, hi)
+    use_x, weight_x = _role_vars(m, xi, hi)
+    _walk_constraints(m, rho, use_r, hi)
+    _walk_constraints(m, xi, use_x, hi)
+    m.equal_period = pyo.Constraint(["rho", "xi"], rule=lambda m, r: (weight_r if r == "rho" else weight_x) == m.P)
+    O = range(n_obs)
+    m.E = pyo.Var(O, within=pyo.Binary, doc="observable proposition o is shown (by rho iff by xi)")
+    m.observation_coupling = pyo.Constraint(
+        [(r, o) for r in ("rho", "xi") for o in O],
+        rule=lambda m, r, o: m.E[o] == sum(getattr(m, f"{r}_close")[c] for c, ch in enumerate(
+            (rho if r == "rho" else xi).choices) if (ch.shown >> o) & 1))
+    into_pi = [a for a, arc in enumerate(xi.arcs) if xi.node_station[arc.v] in pi_stations]
+    m.visit_pi = pyo.Constraint(expr=sum(use_x[a] for a in into_pi) == 1)  # one π-position per cycle
+    G = range(len(decoys))
+    m.gamma = pyo.Var(G, within=pyo.Binary, doc="the decoy proposition gamma the cycle serves")
+    m.one_gamma = pyo.Constraint(expr=sum(m.gamma[g] for g in G) == 1)
+    into_g = [[a for a, arc in enumerate(xi.arcs) if xi.node_station[arc.v] in gamma_stations[g]] for g in G]
+    big = max(1, hi)
+    m.visit_gamma = pyo.Constraint(G, rule=lambda m, g: sum(use_x[a] for a in into_g[g]) >= m.gamma[g])
+    m.visit_gamma_once = pyo.Constraint(G, rule=lambda m, g: sum(use_x[a] for a in into_g[g]) <= 1 + big * (
+        1 - m.gamma[g]))
+    # the ratio J_xi(pi) = k * J_xi(gamma): one pi- and one gamma-position make both gaps the period, k = 1
+    m.k = pyo.Var(within=pyo.PositiveIntegers, bounds=(1, 1), doc="the harmonic ratio (single-visit cycles: 1)")
+    m.J_xi_pi = pyo.Var(within=pyo.NonNegativeReals, doc="xi's largest pi-gap")
+    m.J_xi_gamma = pyo.Var(within=pyo.NonNegativeReals, doc="xi's largest gamma-gap")
+    m.gaps_single_visit = pyo.Constraint(["pi", "gamma"], rule=lambda m, a: (
+        m.J_xi_pi if a == "pi" else m.J_xi_gamma) == m.P)
+    m.ratio = pyo.Constraint(expr=m.J_xi_pi == m.J_xi_gamma)  # = k * J_xi_gamma with k fixed at 1
+    m.objective = pyo.Objective(expr=m.P, sense=pyo.minimize)
+    m.cuts = pyo.ConstraintList(doc="(E, P) pairs whose rho cycles are all proper powers (Lemma 3)")
+    lmap = LevelMap(rho, xi, periods, n_obs, decoys, {"rho_arcs": len(rho.arcs), "xi_arcs": len(xi.arcs),
+                                                      "rho_nodes": len(rho.node_part), "xi_nodes": len(xi.node_part),
+                                                      "periods": len(periods)})
+    return m, lmap
+
+
+def cut_pair(m: pyo.ConcreteModel, lmap: LevelMap, shown: int, period: int) -> None:
+    """Exclude observation ``shown`` together with period ``period`` (and nothing else)."""
+    i = lmap.periods.index(period)
+    diff = [(1 - m.E[o]) if (shown >> o) & 1 else m.E[o] for o in range(lmap.n_obs)]
+    m.cuts.add(sum(diff) + (1 - m.y[i]) >= 1)
+
+
+def nonzeros(m: pyo.ConcreteModel) -> int:
+    """Coefficients of the constraint matrix (variables per active row, fixed ones included)."""
+    from pyomo.core.expr.visitor import identify_variables
+
+    return sum(len(list(identify_variables(c.body, include_fixed=True)))
+               for c in m.component_data_objects(pyo.Constraint, active=True))
+
+
+@dataclass
+class Decoded:
+    shown: int
+    period: int
+    gamma: str
+    rho_choice: Choice
+    rho_steps: list[tuple[int, int]]  # (segment, weight), from the entry
+    xi_choice: Choice
+    xi_steps: list[tuple[int, int]]  # (station arc, weight), from the entry
+
+
+def _steps(m: pyo.ConcreteModel, w: Walks, choice: Choice) -> list[tuple[int, int]]:
+    """An Euler trail of the chosen counts from the root to the end, each use given one weight of its arc."""
+    from milp_opacity.decode.euler import euler_trail
+
+    r = w.role
+    pools: dict[int, list[int]] = {}
+    for (a, j), var in getattr(m, f"{r}_uses").items():
+        pools.setdefault(a, []).extend([w.arcs[a].terms.plain[j]] * int(round(pyo.value(var))))
+    for (a, j), var in getattr(m, f"{r}_tail_uses").items():
+        n = int(round(pyo.value(var)))
+        if n:
+            extra = int(round(pyo.value(getattr(m, f"{r}_tail_periods")[a, j])))
+            t = w.arcs[a].terms.tails[j]
+            pools.setdefault(a, []).extend([t + extra * w.arcs[a].terms.per] + [t] * (n - 1))
+    counts = {a: len(p) for a, p in pools.items() if p}
+    edges = [(arc.u, arc.v) for arc in w.arcs]
+    nodes = euler_trail(edges, counts, w.starts[choice.part], choice.node)
+    steps = []
+    for x, y in zip(nodes, nodes[1:]):
+        a = next(a for a, c in counts.items() if c > 0 and edges[a] == (x, y))
+        counts[a] -= 1
+        steps.append((w.arcs[a].base, pools[a].pop()))
+    return steps
+
+
+def decode(m: pyo.ConcreteModel, lmap: LevelMap) -> Decoded:
+    """The solution as (E, P, γ) and both cycles as base-arc steps with weights."""
+    shown = sum(1 << o for o in range(lmap.n_obs) if pyo.value(m.E[o]) > 0.5)
+    period = int(round(pyo.value(m.P)))
+    gamma = lmap.decoys[next(g for g in range(len(lmap.decoys)) if pyo.value(m.gamma[g]) > 0.5)]
+    picks = []
+    for w in (lmap.rho, lmap.xi):
+        c = next(c for c in range(len(w.choices)) if pyo.value(getattr(m, f"{w.role}_close")[c]) > 0.5)
+        picks.append((w.choices[c], _steps(m, w, w.choices[c])))
+    return Decoded(shown, period, gamma, picks[0][0], picks[0][1], picks[1][0], picks[1][1])
