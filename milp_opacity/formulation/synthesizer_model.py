@@ -293,10 +293,10 @@ def build_level_model(rho: Walks, xi: Walks, periods: list[int], n_obs: int, pi_
     _walk_constraints(m, rho, use_r, hi)
     _walk_constraints(m, xi, use_x, hi)
     m.equal_period = pyo.Constraint(["rho", "xi"], rule=lambda m, r: (weight_r if r == "rho" else weight_x) == m.P)
-    O = range(n_obs)
-    m.E = pyo.Var(O, within=pyo.Binary, doc="observable proposition o is shown (by rho iff by xi)")
+    obs = range(n_obs)
+    m.E = pyo.Var(obs, within=pyo.Binary, doc="observable proposition o is shown (by rho iff by xi)")
     m.observation_coupling = pyo.Constraint(
-        [(r, o) for r in ("rho", "xi") for o in O],
+        [(r, o) for r in ("rho", "xi") for o in obs],
         rule=lambda m, r, o: m.E[o] == sum(getattr(m, f"{r}_close")[c] for c, ch in enumerate(
             (rho if r == "rho" else xi).choices) if (ch.shown >> o) & 1))
     into_pi = [a for a, arc in enumerate(xi.arcs) if xi.node_station[arc.v] in pi_stations]

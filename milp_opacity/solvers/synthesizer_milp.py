@@ -102,7 +102,6 @@ class SynthesizerLevels:
         if not rho.choices or not xi.choices:
             entry["model"] = "not built: no " + ("rho" if not rho.choices else "single-visit xi") + " cycle can close"
             return None, None
-        inst = run.instance
         gam = [{s for s in range(len(sg.stations)) if g in sg.label(s)} for g in run.oracle.decoys.decoys]
         model, lmap = build_level_model(rho, xi, periods, len(run.oracle.names), set(ls.loops.segs.pi), gam,
                                         list(run.oracle.decoys.decoys))
