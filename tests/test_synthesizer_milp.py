@@ -1,0 +1,185 @@
+"""``formulation="synthesizer"`` (docs/synthesizer_milp.md): one MILP per level over the station synthesizer.
+
+Differential: on seeded random instances and small maps it must agree with the exhaustive ``reference``
+(within the reference's bounds) and, exactly, with the default ``formulation="stations"`` on status, ``J``,
+``P`` and bounds (both scan the same levels and horizons; only the way a level is decided differs).  Every
+plan certifies.  The model itself is checked against the period sets it is presolved with.
+"""
+
+from __future__ import annotations
+
+import glob
+
+import pyomo.environ as pyo
+import pytest
+
+import milp_opacity as mo
+from milp_opacity.buchi.translate import buchi
+from milp_opacity.errors import UnsupportedError
+from milp_opacity.formulation.synthesizer_model import (
+    build_level_model,
+    decode,
+    rho_walks,
+    single_visit_graphs,
+    xi_walks,
+)
+from milp_opacity.reduce.decoys import DecoySets
+from milp_opacity.reduce.periods import UPSet
+from milp_opacity.reduce.prefixes import station_prefixes
+from milp_opacity.reduce.segments import RhoLoops, SegmentGraph
+from milp_opacity.reduce.stations import build_station_graph
+from milp_opacity.runs.lasso import Lasso
+from milp_opacity.solvers.backends import make_solver, run_solver
+from milp_opacity.solvers.plan_builder import build_plan, plan_key
+from milp_opacity.ts.generators import MAP_REFERENCE_BOUNDS, random_instance, random_map_instance
+
+MAX_PERIOD = 24
+MAP_LOOP, MAP_PREFIX = MAP_REFERENCE_BOUNDS["max_loop_steps"], MAP_REFERENCE_BOUNDS["max_prefix_steps"]
+
+
+def _key(r: mo.Result) -> tuple:
+    return r.status, None if r.plan is None else (r.plan.J_rho, r.plan.period), r.bounds
+
+
+def _certified(inst: mo.Instance, r: mo.Result) -> None:
+    assert r.status != mo.Status.ERROR, r.message
+    if r.plan is not None:
+        assert r.certificate is not None and r.certificate.ok
+        assert mo.certify(inst, r.plan).ok
+    assert not r.stats.get("synthesizer", {}).get("plans_failed"), r.stats["synthesizer"]
+
+
+def _inside_reference(plan: mo.Plan, loop: int, prefix: int) -> bool:
+    return all(x is not None and len(x.loop) <= loop and len(x.prefix) <= prefix for x in (plan.rho, plan.xi))
+
+
+def compare(inst: mo.Instance, loop: int, prefix: int) -> mo.Result:
+    """The synthesizer against the default engine (exactly) and the reference (where both speak)."""
+    new = mo.solve(inst, method="milp", formulation="synthesizer", max_period=MAX_PERIOD, price_of_opacity=False)
+    _certified(inst, new)
+    assert new.stats.get("formulation") == "synthesizer" or "formulation='lazy'" in new.message
+    default = mo.solve(inst, method="milp", max_period=MAX_PERIOD, price_of_opacity=False)
+    _certified(inst, default)
+    assert _key(new) == _key(default), (inst.name, _key(new), _key(default), new.message)
+    ref = mo.solve(inst, method="reference", max_prefix_steps=prefix, max_loop_steps=loop, price_of_opacity=False)
+    bound = new.bounds.get("max_period", float("inf"))
+    kn = None if new.plan is None else plan_key(inst, new.plan)[:2]
+    kr = None if ref.plan is None else plan_key(inst, ref.plan)[:2]
+    if ref.plan is not None and ref.plan.period <= bound:
+        assert not new.status.is_infeasible, (inst.name, "synthesizer infeasible but the reference has", kr)
+        if new.status.is_optimal:
+            assert kn <= kr, (inst.name, kn, kr)
+    if new.plan is not None and _inside_reference(new.plan, loop, prefix):
+        assert not ref.status.is_infeasible, (inst.name, kn)
+        if ref.status.is_optimal:
+            assert kr <= kn, (inst.name, kn, kr)
+    return new
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_instances_agree(seed: int) -> None:
+    compare(random_instance(seed, n_states=4, observation="set"), 8, 4)
+
+
+def test_the_model_decides_levels_and_reports_its_size() -> None:
+    """Seed 10: two levels below the optimum are refuted and the optimum (7, 17) is found with the model's help."""
+    r = compare(random_instance(10, n_states=4, observation="set"), 8, 4)
+    st = r.stats["synthesizer"]
+    assert st["model"] == "synthesizer_level" and st["solves"] >= 2 and st["milp_time"] > 0
+    sized = [lv for lv in st["levels"] if "size" in lv]
+    assert sized and all(lv["size"]["nonzeros"] > 0 and lv["size"]["constraints"] > 0 for lv in sized)
+    assert any(lv.get("outcome", "").startswith("infeasible") for lv in sized)  # a level refuted by the MILP
+    assert st.get("plans_certified", 0) >= 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_small_maps_agree(seed: int) -> None:
+    compare(random_map_instance(seed), MAP_LOOP, MAP_PREFIX)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(12, 72))
+def test_more_random_instances_agree(seed: int) -> None:
+    compare(random_instance(seed, n_states=4 + seed % 2, observation="set"), 8, 4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(6, 66))
+def test_more_small_maps_agree(seed: int) -> None:
+    compare(random_map_instance(seed), MAP_LOOP, MAP_PREFIX)
+
+
+SET_MODELS = [p for p in sorted(glob.glob("models/*.yaml")) if mo.load_instance(p).observation == "set"]
+FAST_MODELS = ("models/case_study.yaml", "models/road_n5_s0.yaml", "models/grid_n5_s0.yaml")
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=() if p in FAST_MODELS else pytest.mark.slow)
+                                  for p in SET_MODELS])
+def test_bundled_set_models_agree_with_the_default(path: str) -> None:
+    inst = mo.load_instance(path)
+    new = mo.solve(inst, method="milp", formulation="synthesizer", time_limit=60, price_of_opacity=False)
+    _certified(inst, new)
+    default = mo.solve(inst, method="milp", time_limit=60, price_of_opacity=False)
+    assert _key(new) == _key(default), (path, _key(new), _key(default))
+    expected = inst._cache.get("expected")
+    if expected:
+        assert new.status == mo.Status.OPTIMAL and new.objective == expected["J_rho"], path
+
+
+def test_sequence_instances_are_refused_with_what_is_allowed() -> None:
+    inst = random_instance(3, n_states=4, observation="sequence")
+    with pytest.raises(UnsupportedError, match="'set' observation model only"):
+        mo.solve(inst, method="milp", formulation="synthesizer")
+
+
+def _level_parts(inst: mo.Instance, lam: int):
+    aut = buchi(inst.mission)
+    sg = build_station_graph(inst, aut)
+    names = sorted(inst.observable)
+    obs = [sum(1 << names.index(a) for a in inst.observed(q)) for q in sg.stations]
+    prefixes = station_prefixes(sg, obs)
+    pis = [i for i, q in enumerate(sg.stations) if inst.optimize in inst.label(q)]
+    decoys = DecoySets(sg, prefixes, obs, pis, list(inst.decoys))
+    segs = SegmentGraph(sg, obs, pis)
+    return sg, names, obs, prefixes, pis, decoys, segs, RhoLoops(segs, prefixes, lam)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_model_alone_matches_the_period_sets(seed: int) -> None:
+    """Without the engine: at level J*, the model is feasible iff some E has a period in Rλ(E) ∩ D¹(E) below the
+    horizon, its optimum is at most the least such period, and its decoy cycle is a certified decoy of that period."""
+    inst = random_instance(seed, n_states=4, observation="set")
+    base = mo.solve(inst, method="unconstrained")
+    if base.plan is None:
+        pytest.skip("no run at all")
+    lam, hi = int(base.objective), MAX_PERIOD
+    sg, names, obs, prefixes, pis, decoys, segs, rl = _level_parts(inst, lam)
+    least = min((p for e in rl.observations() for p in [(rl.periods(e) & decoys.single_visit(e)).min_geq(1)]
+                 if p is not None and p <= hi), default=None)
+    periods = list(range(1, hi + 1))
+    rho, xi = rho_walks(rl, hi, UPSet.finite(periods)), xi_walks(single_visit_graphs(sg, obs, pis), prefixes, hi)
+    if not rho.choices or not xi.choices:
+        assert least is None
+        return
+    gam = [{s for s in range(len(sg.stations)) if g in sg.label(s)} for g in decoys.decoys]
+    m, lmap = build_level_model(rho, xi, periods, len(names), set(pis), gam, list(decoys.decoys))
+    for family in ("flow_rho", "flow_xi", "visit_pi", "visit_gamma", "observation_coupling", "equal_period", "ratio"):
+        assert isinstance(getattr(m, family), pyo.Constraint)
+    out = run_solver(make_solver("highs", time_limit=30, mip_gap=0, threads=1, verbose=False), "highs", m,
+                     verbose=False, time_limit=30)
+    assert out.status == ("optimal" if least is not None else out.status), (out.status, least)
+    if out.status != "optimal":
+        assert out.status == "infeasible" and least is None
+        return
+    sol = decode(m, lmap)
+    if least is None:  # only a power of a single cycle (outside Rλ, Lemma 3) can be optimal here
+        assert rl.lasso_of(sol.rho_choice.end, sol.rho_choice.row, sol.rho_steps) is None
+    else:
+        assert sol.period <= least
+    loop = [sg.stations[sol.xi_choice.part]]
+    for arc, w in sol.xi_steps:
+        loop += sg.realize(arc, w)
+    xi_run = Lasso(prefixes.states((sol.xi_choice.part, sol.xi_choice.row[0], sol.xi_choice.row[1])), loop[:-1])
+    own = build_plan(inst, xi_run, xi_run, sol.gamma)  # a decoy is an opaque plan by itself
+    assert mo.certify(inst, own).ok and own.period == sol.period and own.k == 1
+    assert sum(1 << names.index(a) for a in own.observation) == sol.shown
