@@ -283,11 +283,14 @@ def build_level_model(rho: Walks, xi: Walks, periods: list[int], n_obs: int, pi_
     """One MILP for level ``λ`` (built into ``rho``) over the allowed ``periods``: minimise the common period."""
     hi = max(periods)
     m = pyo.ConcreteModel(name=MODEL_NAME)
-    Y = range(len(periods))
-    m.y = pyo.Var(Y, within=pyo.Binary, doc="the period is periods[i] (allowed values: the level's candidates)")
+    blocks = period_blocks(periods)
+    Y = range(len(blocks))
+    m.y = pyo.Var(Y, within=pyo.Binary, doc="the period lies in blocks[i] (runs of the level's candidate periods)")
     m.P = pyo.Var(within=pyo.NonNegativeIntegers, bounds=(min(periods), hi), doc="the common period")
     m.period_domain = pyo.Constraint(expr=sum(m.y[i] for i in Y) == 1)
-    m.period_value = pyo.Constraint(expr=m.P == sum(periods[i] * m.y[i] for i in Y))
+    m.period_value = pyo.Constraint(["from", "to"], rule=lambda m, side: (
+        m.P >= sum(blocks[i][0] * m.y[i] for i in Y)) if side == "from" else (
+        m.P <= sum(blocks[i][1] * m.y[i] for i in Y)))
     use_r, weight_r = _role_vars(m, rho, hi)
     use_x, weight_x = _role_vars(m, xi, hi)
     _walk_constraints(m, rho, use_r, hi)
@@ -320,15 +323,34 @@ def build_level_model(rho: Walks, xi: Walks, periods: list[int], n_obs: int, pi_
     m.cuts = pyo.ConstraintList(doc="(E, P) pairs whose rho cycles are all proper powers (Lemma 3)")
     lmap = LevelMap(rho, xi, periods, n_obs, decoys, {"rho_arcs": len(rho.arcs), "xi_arcs": len(xi.arcs),
                                                       "rho_nodes": len(rho.node_part), "xi_nodes": len(xi.node_part),
-                                                      "periods": len(periods)})
+                                                      "periods": len(periods), "period_blocks": len(blocks)})
     return m, lmap
 
 
+def period_blocks(periods: list[int]) -> list[tuple[int, int]]:
+    """The allowed periods as maximal runs ``[a, b]`` of consecutive values, when that is at most half as many
+    binaries as one per value; else one block per value (a parity pattern has no runs)."""
+    runs: list[list[int]] = []
+    for p in periods:
+        if runs and runs[-1][1] == p - 1:
+            runs[-1][1] = p
+        else:
+            runs.append([p, p])
+    return [(a, b) for a, b in runs] if 2 * len(runs) <= len(periods) else [(p, p) for p in periods]
+
+
 def cut_pair(m: pyo.ConcreteModel, lmap: LevelMap, shown: int, period: int) -> None:
-    """Exclude observation ``shown`` together with period ``period`` (and nothing else)."""
-    i = lmap.periods.index(period)
+    """Exclude observation ``shown`` together with period ``period`` (and nothing else): some ``E[o]`` differs,
+    or ``P ≤ period - 1`` (``below``), or ``P ≥ period + 1`` (``above``)."""
+    i = len(m.cuts)
+    below, above = pyo.Var(within=pyo.Binary), pyo.Var(within=pyo.Binary)
+    m.add_component(f"cut_below_{i}", below)
+    m.add_component(f"cut_above_{i}", above)
+    big = max(lmap.periods) + 1
+    m.cuts.add(m.P <= period - 1 + big * (1 - below))
+    m.cuts.add(m.P >= period + 1 - big * (1 - above))
     diff = [(1 - m.E[o]) if (shown >> o) & 1 else m.E[o] for o in range(lmap.n_obs)]
-    m.cuts.add(sum(diff) + (1 - m.y[i]) >= 1)
+    m.cuts.add(sum(diff) + below + above >= 1)
 
 
 def nonzeros(m: pyo.ConcreteModel) -> int:

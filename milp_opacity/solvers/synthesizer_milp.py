@@ -62,7 +62,8 @@ class SynthesizerLevels:
         for s in ls.sets.values():
             window = window | s
         window = window.restrict(lo, hi) if hi >= lo else UPSet.empty()
-        entry: dict[str, Any] = {"lambda": level.lam, "window": [lo, hi], "candidate_periods": 0}
+        entry: dict[str, Any] = {"lambda": level.lam, "window": [lo, hi], "candidate_periods": 0,
+                                 "incumbent": None if inc is None else [inc.J_rho, inc.period]}
         st["levels"].append(entry)
         plan = None
         if window:
