@@ -92,6 +92,21 @@ def test_the_model_decides_levels_and_reports_its_size() -> None:
     assert st.get("plans_certified", 0) >= 1
 
 
+def test_proper_powers_go_to_the_exact_count_and_are_cut() -> None:
+    """Map seed 5: a ρ cycle decodes to a proper power; the exact count refutes its (E, P), the pair is cut and
+    the re-solved model gives the default engine's answer."""
+    st = compare(random_map_instance(5), MAP_LOOP, MAP_PREFIX).stats["synthesizer"]
+    assert st["rho_power_decodes"] >= 1 and sum(lv.get("cuts", 0) for lv in st["levels"]) >= 1
+
+
+def test_what_the_model_cannot_decide_falls_back_to_the_oracle() -> None:
+    """Seed 31 (5 states): a level with no single-visit decoy cycle builds no model; its candidates (D⁺ \\ D¹)
+    are decided by the station oracle, which finds the plan."""
+    st = compare(random_instance(31, n_states=5, observation="set"), 8, 4).stats["synthesizer"]
+    assert any(str(lv.get("model", "")).startswith("not built") for lv in st["levels"])
+    assert st["fallback"]["plans"] >= 1 and st["fallback"]["candidates"] >= st["fallback"]["plans"]
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_small_maps_agree(seed: int) -> None:
     compare(random_map_instance(seed), MAP_LOOP, MAP_PREFIX)

@@ -327,16 +327,24 @@ def build_level_model(rho: Walks, xi: Walks, periods: list[int], n_obs: int, pi_
     return m, lmap
 
 
+VALUE_BINARIES = 5_000
+"""Up to this many allowed periods the model has one binary per value; above, one per run of consecutive values.
+Measured on the level models of roadmap_far 500 (3,559 values, one run): values 2.0 s, runs 9.5 s of MILP time;
+roadmap_random 500 (2,483 values): 2.4 s and 1.6 s; gridmap_far 30: 2.7 s and 2.1 s (docs/synthesizer_milp.md)."""
+
+
 def period_blocks(periods: list[int]) -> list[tuple[int, int]]:
-    """The allowed periods as maximal runs ``[a, b]`` of consecutive values, when that is at most half as many
-    binaries as one per value; else one block per value (a parity pattern has no runs)."""
+    """The allowed periods as blocks ``[a, b]``: one per value, or maximal runs of consecutive values when there
+    are more than :data:`VALUE_BINARIES` values."""
+    if len(periods) <= VALUE_BINARIES:
+        return [(p, p) for p in periods]
     runs: list[list[int]] = []
     for p in periods:
         if runs and runs[-1][1] == p - 1:
             runs[-1][1] = p
         else:
             runs.append([p, p])
-    return [(a, b) for a, b in runs] if 2 * len(runs) <= len(periods) else [(p, p) for p in periods]
+    return [(a, b) for a, b in runs]
 
 
 def cut_pair(m: pyo.ConcreteModel, lmap: LevelMap, shown: int, period: int) -> None:

@@ -96,15 +96,17 @@ class SynthesizerLevels:
         from milp_opacity.solvers.backends import make_solver, run_solver
 
         rl, sg = ls.loops, ls.loops.segs.sg
-        hi = periods[-1]
+        # the allowed periods are the window's candidates C(λ); not narrowed to ⋃_E Rλ(E) ∩ D¹(E), which would
+        # be exact too but leave the model only the witness to build (the sets would have refuted for it)
+        allowed = periods
         tb = time.perf_counter()
-        rho = rho_walks(rl, hi, UPSet.finite(periods))
-        xi = xi_walks(self._graphs(run, ls), run.oracle.decoys.prefixes, hi)
+        rho = rho_walks(rl, allowed[-1], UPSet.finite(allowed))
+        xi = xi_walks(self._graphs(run, ls), run.oracle.decoys.prefixes, allowed[-1])
         if not rho.choices or not xi.choices:
             entry["model"] = "not built: no " + ("rho" if not rho.choices else "single-visit xi") + " cycle can close"
             return None, None
         gam = [{s for s in range(len(sg.stations)) if g in sg.label(s)} for g in run.oracle.decoys.decoys]
-        model, lmap = build_level_model(rho, xi, periods, len(run.oracle.names), set(ls.loops.segs.pi), gam,
+        model, lmap = build_level_model(rho, xi, allowed, len(run.oracle.names), set(ls.loops.segs.pi), gam,
                                         list(run.oracle.decoys.decoys))
         build = time.perf_counter() - tb
         size = model_size(model) | {"nonzeros": nonzeros(model)} | lmap.stats
