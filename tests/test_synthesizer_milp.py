@@ -198,3 +198,19 @@ def test_the_model_alone_matches_the_period_sets(seed: int) -> None:
     own = build_plan(inst, xi_run, xi_run, sol.gamma)  # a decoy is an opaque plan by itself
     assert mo.certify(inst, own).ok and own.period == sol.period and own.k == 1
     assert sum(1 << names.index(a) for a in own.observation) == sol.shown
+
+
+def test_a_level_model_that_does_not_finish_proves_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Seed 10 with every level MILP stopped by its time limit: the plan found without the model stands, but
+    nothing is claimed optimal (the default engine proves (7, 17) optimal here)."""
+    from milp_opacity.solvers import backends
+
+    def stopped(*_: object, **__: object) -> backends.SolveOutcome:
+        return backends.SolveOutcome("time_limit", None, None, None, "stopped (test)")
+
+    monkeypatch.setattr(backends, "run_solver", stopped)
+    inst = random_instance(10, n_states=4, observation="set")
+    r = mo.solve(inst, method="milp", formulation="synthesizer", max_period=MAX_PERIOD, price_of_opacity=False)
+    _certified(inst, r)
+    assert r.status == mo.Status.FEASIBLE and "synthesizer MILP" in r.message, (r.status, r.message)
+    assert any(str(lv.get("outcome", "")).startswith("not solved") for lv in r.stats["synthesizer"]["levels"])
