@@ -214,3 +214,16 @@ def test_a_level_model_that_does_not_finish_proves_nothing(monkeypatch: pytest.M
     _certified(inst, r)
     assert r.status == mo.Status.FEASIBLE and "synthesizer MILP" in r.message, (r.status, r.message)
     assert any(str(lv.get("outcome", "")).startswith("not solved") for lv in r.stats["synthesizer"]["levels"])
+
+
+@pytest.mark.parametrize("backend", ["cbc", "glpk"])
+def test_other_backends_solve_the_level_model(backend: str) -> None:
+    from milp_opacity.solvers.backends import available_backends
+
+    if backend not in available_backends():
+        pytest.skip(f"{backend} is not installed")
+    inst = mo.load_instance("models/road_n12_s0.yaml")
+    r = mo.solve(inst, method="milp", formulation="synthesizer", solver=backend, time_limit=60)
+    default = mo.solve(inst, method="milp", time_limit=60)
+    _certified(inst, r)
+    assert r.stats["synthesizer"]["solves"] >= 1 and _key(r) == _key(default)

@@ -113,7 +113,8 @@ class SynthesizerLevels:
         entry.update(model=MODEL_NAME, size=size, build_time=round(build, 4), solves=0, cuts=0, solve_time=0.0)
         st = _stats(run)
         st["build_time"] += build
-        opt = make_solver(self.solver, time_limit=run.left(), mip_gap=0.0, threads=self.threads, verbose=self.verbose)
+        opt = make_solver(self.solver, time_limit=run.left(), mip_gap=0.0, threads=self.threads or 1,
+                          verbose=self.verbose)  # one thread unless asked, as the station MILP
         for _ in range(MAX_CUTS + 1):
             if run.out_of_time():
                 return None, periods[0]
