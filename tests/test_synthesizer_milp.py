@@ -216,6 +216,7 @@ def test_a_level_model_that_does_not_finish_proves_nothing(monkeypatch: pytest.M
     assert any(str(lv.get("outcome", "")).startswith("not solved") for lv in r.stats["synthesizer"]["levels"])
 
 
+@pytest.mark.slow  # CBC about 4 s, GLPK 10-50 s (its level model alone 5 s) on this road of 12 junctions
 @pytest.mark.parametrize("backend", ["cbc", "glpk"])
 def test_other_backends_solve_the_level_model(backend: str) -> None:
     from milp_opacity.solvers.backends import available_backends
