@@ -100,11 +100,21 @@ def test_proper_powers_go_to_the_exact_count_and_are_cut() -> None:
 
 
 def test_what_the_model_cannot_decide_falls_back_to_the_oracle() -> None:
-    """Seed 31 (5 states): a level with no single-visit decoy cycle builds no model; its candidates (D⁺ \\ D¹)
-    are decided by the station oracle, which finds the plan."""
-    st = compare(random_instance(31, n_states=5, observation="set"), 8, 4).stats["synthesizer"]
-    assert any(str(lv.get("model", "")).startswith("not built") for lv in st["levels"])
+    """Seed 31 (5 states): the optimum (5, 6) needs a decoy with two π-positions (k = 1, equal gaps), which the
+    model does not encode; the candidate is decided by the station oracle, which finds the plan."""
+    r = compare(random_instance(31, n_states=5, observation="set"), 8, 4)
+    st = r.stats["synthesizer"]
     assert st["fallback"]["plans"] >= 1 and st["fallback"]["candidates"] >= st["fallback"]["plans"]
+    assert r.plan is not None and (r.plan.J_rho, r.plan.period) == (5, 6)
+
+
+def test_a_decoy_with_several_gamma_positions_comes_from_the_model() -> None:
+    """Seed 78 (4 states): the optimum (4, 4) has a decoy with one π- and two γ-positions (k = 2); the model's
+    several-γ cycles find it (P = k·μ), no candidate falls back."""
+    r = compare(random_instance(78, n_states=4, observation="set"), 8, 4)
+    st = r.stats["synthesizer"]
+    assert r.plan is not None and r.plan.k == 2 and (r.plan.J_rho, r.plan.period) == (4, 4)
+    assert st.get("several_gamma_decodes", 0) >= 1 and st["fallback"]["candidates"] == 0
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -90,6 +90,7 @@ class Walks:
     choices: list[Choice] = field(default_factory=list)
     graphs: dict[int, MonitorGraph] = field(default_factory=dict)
     local: dict[int, int] = field(default_factory=dict)  # global node -> state index in its part's graph
+    labels: dict[int, tuple[str, int]] = field(default_factory=dict)  # part -> (decoy, station), where parts differ
 
 
 def single_visit_graphs(sg: StationGraph, obs_bits: list[int], pis: list[int]) -> dict[int, MonitorGraph]:
@@ -128,7 +129,7 @@ def _useful(mg: MonitorGraph, start: int, ends: set[int], usable: list[bool]) ->
     return fwd & (closure(ends & fwd, pred) | {start})
 
 
-def _add_part(walks: Walks, part: int, mg: MonitorGraph, start: int, ends: dict[int, list[Choice]],
+def add_part(walks: Walks, part: int, mg: MonitorGraph, start: int, ends: dict[int, list[Choice]],
               terms: list[WeightTerms], station_of: list[int]) -> None:
     usable = [bool(t.plain or t.tails) for t in terms]
     keep = _useful(mg, start, set(ends), usable)
@@ -166,7 +167,7 @@ def rho_walks(rl: RhoLoops, hi: int, domain: UPSet) -> Walks:
                 best.setdefault(e.shown | row[1], row)
             ends[e.state] = [Choice(s, -1, shown, row, e) for shown, row in best.items()]
         terms = [weight_terms(mg.digraph.arc(i)[2], min(hi, rl.lam)) for i in range(mg.digraph.num_arcs)]
-        _add_part(walks, s, mg, mg.index[(s, (0, Relation.identity(rl.segs.sg.automaton.num_states)))], ends,
+        add_part(walks, s, mg, mg.index[(s, (0, Relation.identity(rl.segs.sg.automaton.num_states)))], ends,
                   terms, [st[0] for st in mg.states])
     return walks
 
@@ -190,7 +191,7 @@ def xi_walks(graphs: dict[int, MonitorGraph], prefixes: StationPrefixes, hi: int
             if best:
                 ends[t] = [Choice(x, -1, sh, row, t) for sh, row in best.items()]
         terms = [weight_terms(mg.digraph.arc(i)[2], hi) for i in range(mg.digraph.num_arcs)]
-        _add_part(walks, x, mg, start, ends, terms, [st[0] for st in mg.states])
+        add_part(walks, x, mg, start, ends, terms, [st[0] for st in mg.states])
     return walks
 
 
@@ -204,9 +205,10 @@ class LevelMap:
     n_obs: int
     decoys: list[str]
     stats: dict[str, int] = field(default_factory=dict)
+    gaps: tuple[Walks, list, list] | None = None  # the several-γ class (walks, bases, segment sets), if in the model
 
 
-def _role_vars(m: pyo.ConcreteModel, w: Walks, hi: int) -> tuple[list[pyo.Expression], pyo.Expression]:
+def role_vars(m: pyo.ConcreteModel, w: Walks, hi: int) -> tuple[list[pyo.Expression], pyo.Expression]:
     """Arc-use counts per weight for one role; returns each arc's use and the cycle's total weight."""
     plain = [(a, j) for a, arc in enumerate(w.arcs) for j in range(len(arc.terms.plain))]
     tails = [(a, j) for a, arc in enumerate(w.arcs) for j in range(len(arc.terms.tails))]
@@ -232,8 +234,9 @@ def _role_vars(m: pyo.ConcreteModel, w: Walks, hi: int) -> tuple[list[pyo.Expres
     return [sum(u) for u in use], sum(weight)
 
 
-def _walk_constraints(m: pyo.ConcreteModel, w: Walks, use: list, hi: int) -> None:
-    """flow_<role>, one closed walk from a chosen root (single-commodity connectivity), its accepted end."""
+def walk_constraints(m: pyo.ConcreteModel, w: Walks, use: list, hi: int, active: object = 1) -> None:
+    """flow_<role>, one closed walk from a chosen root (single-commodity connectivity), its accepted end;
+    ``active`` (1 or a binary) says whether this role's cycle exists at all."""
     r, A, N, C = w.role, range(len(w.arcs)), range(len(w.node_part)), range(len(w.choices))
     parts = sorted(w.starts)
     close = pyo.Var(C, within=pyo.Binary, doc="the (end, prefix row) pair the cycle closes with")
@@ -242,7 +245,7 @@ def _walk_constraints(m: pyo.ConcreteModel, w: Walks, use: list, hi: int) -> Non
     m.add_component(f"{r}_close", close)
     m.add_component(f"{r}_enter", enter)
     m.add_component(f"{r}_taken", taken)
-    m.add_component(f"{r}_accepting_end", pyo.Constraint(expr=sum(close[c] for c in C) == 1))
+    m.add_component(f"{r}_accepting_end", pyo.Constraint(expr=sum(close[c] for c in C) == active))
     m.add_component(f"{r}_entry", pyo.Constraint(parts, rule=lambda _, p: enter[p] == sum(
         close[c] for c in C if w.choices[c].part == p)))
     cap = [max(1, hi // min(w.arcs[a].terms.plain + w.arcs[a].terms.tails)) for a in A]
@@ -279,8 +282,12 @@ def _walk_constraints(m: pyo.ConcreteModel, w: Walks, use: list, hi: int) -> Non
 
 
 def build_level_model(rho: Walks, xi: Walks, periods: list[int], n_obs: int, pi_stations: set[int],
-                      gamma_stations: list[set[int]], decoys: list[str]) -> tuple[pyo.ConcreteModel, LevelMap]:
-    """One MILP for level ``λ`` (built into ``rho``) over the allowed ``periods``: minimise the common period."""
+                      gamma_stations: list[set[int]], decoys: list[str],
+                      gaps: tuple[Walks, list, list] | None = None) -> tuple[pyo.ConcreteModel, LevelMap]:
+    """One MILP for level ``λ`` (built into ``rho``) over the allowed ``periods``: minimise the common period.
+
+    ``gaps`` (:func:`~milp_opacity.formulation.synthesizer_gaps.gap_walks`' walks and bases, and the segment
+    sets): decoys with one π-position and several γ-positions as a second class of ξ cycles (``k ≥ 2``)."""
     hi = max(periods)
     m = pyo.ConcreteModel(name=MODEL_NAME)
     blocks = period_blocks(periods)
@@ -291,39 +298,66 @@ def build_level_model(rho: Walks, xi: Walks, periods: list[int], n_obs: int, pi_
     m.period_value = pyo.Constraint(["from", "to"], rule=lambda m, side: (
         m.P >= sum(blocks[i][0] * m.y[i] for i in Y)) if side == "from" else (
         m.P <= sum(blocks[i][1] * m.y[i] for i in Y)))
-    use_r, weight_r = _role_vars(m, rho, hi)
-    use_x, weight_x = _role_vars(m, xi, hi)
-    _walk_constraints(m, rho, use_r, hi)
-    _walk_constraints(m, xi, use_x, hi)
+    several = gaps is not None and bool(gaps[0].choices)
+    if several:
+        m.several_gamma = pyo.Var(within=pyo.Binary, doc="xi has one pi-position and several gamma-positions")
+    cls = m.several_gamma if several else 0
+    use_r, weight_r = role_vars(m, rho, hi)
+    use_x, weight_x = role_vars(m, xi, hi)
+    walk_constraints(m, rho, use_r, hi)
+    walk_constraints(m, xi, use_x, hi, active=1 - cls)
+    xi_roles = [xi]
+    mu = None
+    if several:
+        from milp_opacity.formulation.synthesizer_gaps import gap_constraints
+
+        assert gaps is not None
+        use_b, weight_b = role_vars(m, gaps[0], hi)
+        walk_constraints(m, gaps[0], use_b, hi, active=cls)
+        mu = gap_constraints(m, gaps[0], gaps[1], gaps[2], hi, cls)
+        weight_x = weight_x + weight_b
+        xi_roles.append(gaps[0])
     m.equal_period = pyo.Constraint(["rho", "xi"], rule=lambda m, r: (weight_r if r == "rho" else weight_x) == m.P)
     obs = range(n_obs)
     m.E = pyo.Var(obs, within=pyo.Binary, doc="observable proposition o is shown (by rho iff by xi)")
     m.observation_coupling = pyo.Constraint(
         [(r, o) for r in ("rho", "xi") for o in obs],
-        rule=lambda m, r, o: m.E[o] == sum(getattr(m, f"{r}_close")[c] for c, ch in enumerate(
-            (rho if r == "rho" else xi).choices) if (ch.shown >> o) & 1))
+        rule=lambda m, r, o: m.E[o] == sum(getattr(m, f"{w.role}_close")[c] for w in (
+            [rho] if r == "rho" else xi_roles) for c, ch in enumerate(w.choices) if (ch.shown >> o) & 1))
     into_pi = [a for a, arc in enumerate(xi.arcs) if xi.node_station[arc.v] in pi_stations]
-    m.visit_pi = pyo.Constraint(expr=sum(use_x[a] for a in into_pi) == 1)  # one π-position per cycle
+    m.visit_pi = pyo.Constraint(expr=sum(use_x[a] for a in into_pi) == 1 - cls)  # one π-position per cycle
     G = range(len(decoys))
-    m.gamma = pyo.Var(G, within=pyo.Binary, doc="the decoy proposition gamma the cycle serves")
-    m.one_gamma = pyo.Constraint(expr=sum(m.gamma[g] for g in G) == 1)
+    m.gamma = pyo.Var(G, within=pyo.Binary, doc="the decoy proposition gamma a single-visit cycle serves")
+    m.one_gamma = pyo.Constraint(expr=sum(m.gamma[g] for g in G) == 1 - cls)
     into_g = [[a for a, arc in enumerate(xi.arcs) if xi.node_station[arc.v] in gamma_stations[g]] for g in G]
     big = max(1, hi)
     m.visit_gamma = pyo.Constraint(G, rule=lambda m, g: sum(use_x[a] for a in into_g[g]) >= m.gamma[g])
     m.visit_gamma_once = pyo.Constraint(G, rule=lambda m, g: sum(use_x[a] for a in into_g[g]) <= 1 + big * (
         1 - m.gamma[g]))
-    # the ratio J_xi(pi) = k * J_xi(gamma): one pi- and one gamma-position make both gaps the period, k = 1
-    m.k = pyo.Var(within=pyo.PositiveIntegers, bounds=(1, 1), doc="the harmonic ratio (single-visit cycles: 1)")
+    # the ratio J_xi(pi) = k * J_xi(gamma): one pi-position makes J_xi(pi) = P; one gamma-position too gives
+    # J_xi(gamma) = P and k = 1; several give J_xi(gamma) = mu and P = k * mu (synthesizer_gaps.py)
+    kmax = max(m.gap_k.index_set()) if several else 1
+    m.k = pyo.Var(within=pyo.PositiveIntegers, bounds=(1, kmax), doc="the harmonic ratio")
     m.J_xi_pi = pyo.Var(within=pyo.NonNegativeReals, doc="xi's largest pi-gap")
     m.J_xi_gamma = pyo.Var(within=pyo.NonNegativeReals, doc="xi's largest gamma-gap")
-    m.gaps_single_visit = pyo.Constraint(["pi", "gamma"], rule=lambda m, a: (
-        m.J_xi_pi if a == "pi" else m.J_xi_gamma) == m.P)
-    m.ratio = pyo.Constraint(expr=m.J_xi_pi == m.J_xi_gamma)  # = k * J_xi_gamma with k fixed at 1
+    m.gaps_single_visit = pyo.Constraint(["pi", "gamma_le", "gamma_ge"], rule=lambda m, a: (
+        m.J_xi_pi == m.P) if a == "pi" else (m.J_xi_gamma <= m.P) if a == "gamma_le" else (
+        m.J_xi_gamma >= m.P - big * cls))
+    if several:
+        m.gaps_several_gamma = pyo.Constraint(["le", "ge"], rule=lambda m, a: (
+            m.J_xi_gamma <= mu + big * (1 - cls)) if a == "le" else (m.J_xi_gamma >= mu - big * (1 - cls)))
+        m.ratio = pyo.Constraint(expr=m.k == 1 - cls + sum(k * m.gap_k[k] for k in m.gap_k))
+    else:
+        m.ratio = pyo.Constraint(expr=m.J_xi_pi == m.J_xi_gamma)  # = k * J_xi_gamma with k = 1
     m.objective = pyo.Objective(expr=m.P, sense=pyo.minimize)
     m.cuts = pyo.ConstraintList(doc="(E, P) pairs whose rho cycles are all proper powers (Lemma 3)")
     lmap = LevelMap(rho, xi, periods, n_obs, decoys, {"rho_arcs": len(rho.arcs), "xi_arcs": len(xi.arcs),
                                                       "rho_nodes": len(rho.node_part), "xi_nodes": len(xi.node_part),
-                                                      "periods": len(periods), "period_blocks": len(blocks)})
+                                                      "periods": len(periods), "period_blocks": len(blocks)},
+                    gaps=gaps if several else None)
+    if several:
+        lmap.stats |= {"xi_several_gamma_arcs": len(gaps[0].arcs), "xi_several_gamma_terms": sum(
+            len(a.terms.plain) for a in gaps[0].arcs)}
     return m, lmap
 
 
@@ -377,7 +411,8 @@ class Decoded:
     rho_choice: Choice
     rho_steps: list[tuple[int, int]]  # (segment, weight), from the entry
     xi_choice: Choice
-    xi_steps: list[tuple[int, int]]  # (station arc, weight), from the entry
+    xi_steps: list[tuple[int, int]]  # (station arc, weight) from the entry; several-γ cycles: (segment base, weight)
+    several: bool = False  # ξ is a several-γ cycle (its entry is a γ-station, its γ the part's)
 
 
 def _steps(m: pyo.ConcreteModel, w: Walks, choice: Choice) -> list[tuple[int, int]]:
@@ -409,9 +444,14 @@ def decode(m: pyo.ConcreteModel, lmap: LevelMap) -> Decoded:
     """The solution as (E, P, γ) and both cycles as base-arc steps with weights."""
     shown = sum(1 << o for o in range(lmap.n_obs) if pyo.value(m.E[o]) > 0.5)
     period = int(round(pyo.value(m.P)))
-    gamma = lmap.decoys[next(g for g in range(len(lmap.decoys)) if pyo.value(m.gamma[g]) > 0.5)]
+    several = lmap.gaps is not None and pyo.value(m.several_gamma) > 0.5
+    xi = lmap.gaps[0] if several and lmap.gaps is not None else lmap.xi
     picks = []
-    for w in (lmap.rho, lmap.xi):
+    for w in (lmap.rho, xi):
         c = next(c for c in range(len(w.choices)) if pyo.value(getattr(m, f"{w.role}_close")[c]) > 0.5)
         picks.append((w.choices[c], _steps(m, w, w.choices[c])))
-    return Decoded(shown, period, gamma, picks[0][0], picks[0][1], picks[1][0], picks[1][1])
+    if several:
+        gamma = xi.labels[picks[1][0].part][0]
+    else:
+        gamma = lmap.decoys[next(g for g in range(len(lmap.decoys)) if pyo.value(m.gamma[g]) > 0.5)]
+    return Decoded(shown, period, gamma, picks[0][0], picks[0][1], picks[1][0], picks[1][1], several)

@@ -106,6 +106,15 @@ class DecoySets:
                 out = out | end.weights
         return out
 
+    def several_pi(self, observed: int) -> UPSet:
+        """Every period of a decoy with two or more π-positions per period and observation ``observed`` is here
+        (such a loop has ``J_ξ(π) < P``, so ``k ≥ 1`` needs two or more γ-positions too)."""
+        out = UPSet.empty()
+        for end in self.ends:
+            if end.pi_visits == 2 and 2 in end.gamma_visits and self._fits(end, observed) is not None:
+                out = out | end.weights
+        return out
+
     def single_visit(self, observed: int) -> UPSet:
         """Every weight in this set is the period of a (single-visit) decoy with observation ``observed``."""
         out = UPSet.empty()

@@ -47,9 +47,13 @@ class SynthesizerLevels:
     """The level scan of ``formulation="synthesizer"`` (a ``decide`` for
     :func:`~milp_opacity.solvers.station_levels.lexicographic_search`); one instance per solve."""
 
-    def __init__(self, solver: str = "highs", threads: int | None = None, verbose: bool = False) -> None:
+    def __init__(self, solver: str = "highs", threads: int | None = None, verbose: bool = False,
+                 several_gamma: bool = True) -> None:
         self.solver, self.threads, self.verbose = solver, threads, verbose
         self._xi_graphs: dict[int, Any] | None = None
+        self._segsets: list[Any] | None = None  # γ-segments per decoy proposition (several-γ cycles)
+        self._gaps: tuple[Any, list, list] | None = None  # this window's several-γ walks, bases, segment sets
+        self.several_gamma = several_gamma
 
     def __call__(self, run: StationRun, ls: LevelSearch) -> None:
         st = _stats(run)
@@ -96,18 +100,25 @@ class SynthesizerLevels:
         from milp_opacity.solvers.backends import make_solver, run_solver
 
         rl, sg = ls.loops, ls.loops.segs.sg
+        self._gaps = None
         # the allowed periods are the window's candidates C(λ); not narrowed to ⋃_E Rλ(E) ∩ D¹(E), which would
         # be exact too but leave the model only the witness to build (the sets would have refuted for it)
         allowed = periods
         tb = time.perf_counter()
         rho = rho_walks(rl, allowed[-1], UPSet.finite(allowed))
         xi = xi_walks(self._graphs(run, ls), run.oracle.decoys.prefixes, allowed[-1])
-        if not rho.choices or not xi.choices:
-            entry["model"] = "not built: no " + ("rho" if not rho.choices else "single-visit xi") + " cycle can close"
+        if not rho.choices:
+            entry["model"] = "not built: no rho cycle can close"
             return None, None
         gam = [{s for s in range(len(sg.stations)) if g in sg.label(s)} for g in run.oracle.decoys.decoys]
+        self._gaps = self._gap_class(ls, allowed[-1], entry)
+        if not xi.choices and self._gaps is None:
+            entry["model"] = "not built: no one-π decoy cycle can close"
+            return None, None
         model, lmap = build_level_model(rho, xi, allowed, len(run.oracle.names), set(ls.loops.segs.pi), gam,
-                                        list(run.oracle.decoys.decoys))
+                                        list(run.oracle.decoys.decoys), self._gaps)
+        if lmap.gaps is None:
+            self._gaps = None
         build = time.perf_counter() - tb
         size = model_size(model) | {"nonzeros": nonzeros(model)} | lmap.stats
         entry.update(model=MODEL_NAME, size=size, build_time=round(build, 4), solves=0, cuts=0, solve_time=0.0)
@@ -126,7 +137,7 @@ class SynthesizerLevels:
             st["milp_time"] += dt
             st["solves"] += 1
             if out.status == "infeasible":
-                entry["outcome"] = "infeasible: no rho with a single-visit decoy in the window"
+                entry["outcome"] = "infeasible: no rho with a one-π decoy in the window"
                 return None, None
             if out.status != "optimal":
                 entry["outcome"] = f"not solved ({out.status})"
@@ -145,6 +156,23 @@ class SynthesizerLevels:
         entry["outcome"] = f"stopped after {MAX_CUTS} cuts"
         return None, periods[0]
 
+    def _gap_class(self, ls: LevelSearch, hi: int, entry: dict[str, Any]) -> tuple[Any, list, list] | None:
+        """The several-γ cycles of this window (None: switched off, none closes, or too many terms)."""
+        from milp_opacity.formulation.synthesizer_gaps import MAX_GAP_TERMS, GammaSegments, gap_terms, gap_walks
+
+        if not self.several_gamma:
+            return None
+        segs = ls.loops.segs
+        if self._segsets is None:
+            decoys = ls.loops.prefixes.graph.instance.decoys
+            self._segsets = [GammaSegments(segs.sg, segs.obs_bits, set(segs.pi), g) for g in decoys]
+        walks, bases = gap_walks(self._segsets, ls.loops.prefixes, hi)
+        terms = gap_terms(walks)
+        if terms > MAX_GAP_TERMS:
+            entry["several_gamma"] = f"left out: {terms} (segment arc, weight) terms > {MAX_GAP_TERMS}"
+            return None
+        return (walks, bases, self._segsets) if walks.choices else None
+
     def _graphs(self, run: StationRun, ls: LevelSearch) -> dict[int, Any]:
         if self._xi_graphs is None:
             segs = ls.loops.segs
@@ -160,10 +188,19 @@ class SynthesizerLevels:
             rho = build_rho(run, rl, sol.shown, sol.period)
             if not isinstance(rho, Lasso):
                 return rho
-        x = sol.xi_choice.part
-        loop = [sg.stations[x]]
-        for arc, w in sol.xi_steps:
-            loop += sg.realize(arc, w)
+        if sol.several:  # entered at a γ-station, walked by γ-segments
+            assert self._gaps is not None
+            x = self._gaps[0].labels[sol.xi_choice.part][1]
+            loop = [sg.stations[x]]
+            for base, w in sol.xi_steps:
+                gi, seg = self._gaps[1][base]
+                loop += self._gaps[2][gi].realize(seg, w)
+            _stats(run)["several_gamma_decodes"] = _stats(run).get("several_gamma_decodes", 0) + 1
+        else:
+            x = sol.xi_choice.part
+            loop = [sg.stations[x]]
+            for arc, w in sol.xi_steps:
+                loop += sg.realize(arc, w)
         xi = Lasso(run.oracle.decoys.prefixes.states((x, sol.xi_choice.row[0], sol.xi_choice.row[1])), loop[:-1])
         return build_plan(run.instance, rho, xi, sol.gamma)
 
@@ -180,6 +217,8 @@ class SynthesizerLevels:
             for e, s in ls.sets.items():
                 if p not in s or p in run.oracle.single_set(e):
                     continue
+                if self._gaps is not None and p not in self._several_pi(run, e):
+                    continue  # every decoy at (E, p) has one π-position: the model decided it
                 if run.out_of_time():
                     ls.first_open = p if ls.first_open is None else ls.first_open
                     return None
@@ -202,6 +241,12 @@ class SynthesizerLevels:
                     return p, build_plan(run.instance, rho, ans.decoy, ans.gamma), e
         entry["fallback_candidates"] = n
         return None
+
+    def _several_pi(self, run: StationRun, e: int) -> UPSet:
+        cache = self.__dict__.setdefault("_several_cache", {})
+        if e not in cache:
+            cache[e] = run.oracle.decoys.several_pi(e)
+        return cache[e]
 
     def _accept(self, run: StationRun, ls: LevelSearch, p: int, plan: Plan, e: int) -> None:
         """The level's plan at its least period, then the prefix tie-break as the default engine does it."""
@@ -232,7 +277,8 @@ class SynthesizerLevels:
 def _stats(run: StationRun) -> dict[str, Any]:
     st = run.synthesizer
     if not st:
-        st.update(model=MODEL_NAME, ratio="k = 1 encoded exactly (single-visit decoys, D1); candidates in D+ \\ D1 "
-                  "below the model's optimum decided by the station oracle (fallback)", levels=[], solves=0,
+        st.update(model=MODEL_NAME, ratio="encoded exactly for decoys with one π-position: k = 1 (one γ-position, D1) "
+                  "and k >= 2 (several, P = k·μ); candidates below the model's optimum whose decoys need two or more "
+                  "π-positions are decided by the station oracle (fallback)", levels=[], solves=0,
                   milp_time=0.0, build_time=0.0, rho_power_decodes=0, fallback={"candidates": 0, "plans": 0})
     return st
