@@ -17,6 +17,7 @@ import math
 import time
 from typing import TYPE_CHECKING, Any
 
+from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.export import model_size
 from milp_opacity.formulation.synthesizer_model import (
     MODEL_NAME,
@@ -163,10 +164,15 @@ class SynthesizerLevels:
         if not self.several_gamma:
             return None
         segs = ls.loops.segs
-        if self._segsets is None:
-            decoys = ls.loops.prefixes.graph.instance.decoys
-            self._segsets = [GammaSegments(segs.sg, segs.obs_bits, set(segs.pi), g) for g in decoys]
-        walks, bases = gap_walks(self._segsets, ls.loops.prefixes, hi)
+        try:
+            if self._segsets is None:
+                decoys = ls.loops.prefixes.graph.instance.decoys
+                self._segsets = [GammaSegments(segs.sg, segs.obs_bits, set(segs.pi), g) for g in decoys]
+            walks, bases = gap_walks(self._segsets, ls.loops.prefixes, hi)
+        except (UnsupportedError, PeriodSetTooLarge) as exc:  # too large to compress: the oracle decides them
+            self.several_gamma = False
+            entry["several_gamma"] = f"left out: {exc}"
+            return None
         terms = gap_terms(walks)
         if terms > MAX_GAP_TERMS:
             entry["several_gamma"] = f"left out: {terms} (segment arc, weight) terms > {MAX_GAP_TERMS}"
