@@ -13,6 +13,7 @@ plan at equal ``(J, P, entry cost)``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -45,6 +46,7 @@ class LevelMilp:
     timed_out: int = 0  # models whose solve stopped before optimality (time, budget, backend failure)
     backend_loop: bool = False  # the loop is the backend's own point (no canonical decoding found one)
     model: dict[str, int] = field(default_factory=dict)  # size of the model that gave entry_cost
+    by_observation: dict[int, float] = field(default_factory=dict)  # E -> proven least entry cost (inf: no loop)
 
     def to_dict(self) -> dict[str, Any]:
         return {"J_rho": self.lam, "period": self.period, "complete": self.complete, "calls": self.calls,
@@ -67,11 +69,14 @@ def cheapest_by_milp(run: _Run, rl: RhoLoops, e: int, p: int) -> Lasso | None:
     stands).  The level's :class:`LevelMilp` records whether every model was solved to optimality."""
     rec = level_record(run, rl.lam, p)
     rec.calls += 1
+    failures = (rec.refused, rec.timed_out)
     best: tuple[int, Lasso, dict[str, int]] | None = None
     for s in rl.graphs:
         found = _solve_entry(run, rl, rec, s, e, p)
         if found is not None and (best is None or found[0] < best[0]):
             best = found
+    if (rec.refused, rec.timed_out) == failures and not run.out_of_time():  # every entry's model solved: proven
+        rec.by_observation[e] = min(rec.by_observation.get(e, math.inf), math.inf if best is None else best[0])
     if best is None:
         return None
     cost, backend_lasso, size = best
@@ -198,11 +203,16 @@ def final_level_by_milp(run: _Run, segs: SegmentGraph, prefixes: Any) -> None:
         run.offer(build_plan(run.instance, loop, inc.xi, inc.gamma), "station MILP at the incumbent's level")
 
 
-def prefix_claim(run: _Run, prefix_cost: int, lam: int, period: int) -> str:
-    """What the result may say of the third criterion at the incumbent's level (``stats.tie_breaks.prefix_cost``):
-    exactly what the station MILP proved there, nothing more."""
-    if prefix_cost == 0:
+def prefix_claim(run: _Run, prefix_cost: int, lam: int, period: int, lower: int = 0) -> str:
+    """What the result may say of the third criterion at the incumbent's level (``stats.tie_breaks.prefix_cost``)
+    when it is not proven: what the station MILP proved there, and ``lower``, the lower bound on every run's
+    prefix cost at the level (solvers/prefix_bound.py)."""
+    if prefix_cost == 0 or prefix_cost <= lower:
         return "proven"
+    return _milp_claim(run, prefix_cost, lam, period) + f"; every run of this (J, P) has prefix cost >= {lower}"
+
+
+def _milp_claim(run: _Run, prefix_cost: int, lam: int, period: int) -> str:
     rec = run.milp_levels.get((int(lam), int(period)))
     if rec is None or rec.entry_cost is None:
         why = ("was not run" if rec is None and not run.prefix_milp else

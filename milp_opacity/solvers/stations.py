@@ -33,6 +33,7 @@ from milp_opacity.reduce.stations import StationGraph, build_station_graph
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
+from milp_opacity.solvers.prefix_bound import PrefixBound, prefix_pass
 from milp_opacity.solvers.result import Result, Status, Termination
 from milp_opacity.solvers.station_levels import Level, lexicographic_search, more_beyond, scan_periods
 from milp_opacity.solvers.station_milp import LevelMilp, backend_failure, final_level_by_milp, prefix_claim
@@ -85,6 +86,7 @@ class _Run:
     write_model: str | None = None
     milp: dict[str, Any] = field(default_factory=lambda: {"solves": 0, "solve_time": 0.0, "build_time": 0.0})
     milp_levels: dict[tuple[int, int], LevelMilp] = field(default_factory=dict)  # the station MILP per (J, P)
+    prefix_bound: PrefixBound | None = None  # the prefix tie-break's lower bound (solvers/prefix_bound.py)
     _opt: Any = None
 
     def backend(self) -> Any:
@@ -222,6 +224,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
         if inc is not None and run.prefix_milp and (int(inc.J_rho), inc.period) not in run.milp_levels \
                 and not run.out_of_time():
             final_level_by_milp(run, segs, prefixes)
+        if inc is not None and run.stopped is None:
+            run.prefix_bound = prefix_pass(run, observations)
     except (TimeLimitReached, KeyboardInterrupt) as stop:  # keep the incumbent; report what is proven
         run.stopped = Termination(stop_termination(stop)) if isinstance(stop, TimeLimitReached) \
             else Termination.INTERRUPTED
@@ -376,8 +380,12 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
             f"stopped ({run.stopped.value})" if run.stopped else "a level could not be decided")
         result.message = f"optimality not proven ({why})"
     if result.status == Status.OPTIMAL:
-        prefix = prefix_claim(run, inc.prefix_cost, int(inc.J_rho), inc.period)
-        result.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": prefix}
+        pb = run.prefix_bound
+        extra = pb.tie_breaks(inc.prefix_cost) if pb is not None else {
+            "prefix_proven": inc.prefix_cost == 0, "prefix_lower_bound": 0, "prefix_margin": inc.prefix_cost}
+        prefix = "proven" if extra["prefix_proven"] else prefix_claim(run, inc.prefix_cost, int(inc.J_rho),
+                                                                        inc.period, extra["prefix_lower_bound"])
+        result.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": prefix} | extra
 
 
 def _milp_stats(result: Result, run: _Run) -> None:
