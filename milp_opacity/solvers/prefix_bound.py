@@ -23,12 +23,15 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import networkx as nx
+import numpy as np
+from scipy.sparse.csgraph import breadth_first_order
 
 from milp_opacity.certify.checker import certify
+from milp_opacity.product.product import Product, accepting_cycle_components, build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import observed_set
@@ -44,12 +47,12 @@ MAX_REPREFIX = 40
 
 @dataclass
 class ObservationBound:
-    """The distances of one observation ``E`` (module docstring)."""
+    """The distances of one observation ``E`` (module docstring), on the product ``T × B(φ ∧ GF π)``."""
 
-    allowed: frozenset[str]
-    dist: dict[str, float]
-    parent: dict[str, str]
-    viable: dict[str, int]  # x -> t_max(x): the heaviest walk from x to the next π-position
+    prod: Product
+    dist: dict[int, float]  # product node -> least prefix weight (walks inside A_E)
+    parent: dict[int, int]
+    viable: dict[int, int]  # product node (x, b) -> t_max(x): the heaviest walk from x to the next π-position
     bound: float = math.inf
 
 
@@ -72,71 +75,109 @@ class PrefixBound:
                                      "improved_from": self.improved_from}}
 
 
-def _dijkstra(inst: Instance, sources: list[str], allowed: set[str], reverse: bool = False
-              ) -> tuple[dict[str, float], dict[str, str]]:
-    """Least walk weights from ``sources`` inside ``allowed`` (to them, if ``reverse``), with parents."""
-    adj: dict[str, list[tuple[str, int]]] = {}
-    for (s, t), w in inst.edges.items():  # type: ignore[union-attr]
-        if s in allowed and t in allowed:
-            a, b = (t, s) if reverse else (s, t)
-            adj.setdefault(a, []).append((b, int(w)))
-    dist: dict[str, float] = {s: 0 for s in sources if s in allowed}
-    parent: dict[str, str] = {}
-    heap = [(0, s) for s in dist]
+def _dijkstra(succ: Callable[[Any], Iterable[tuple[Any, int]]], sources: Iterable[Any]
+              ) -> tuple[dict[Any, float], dict[Any, Any]]:
+    """Least walk weights from ``sources`` along ``succ`` (node -> (next, weight)), with parents."""
+    dist: dict[Any, float] = dict.fromkeys(sources, 0)
+    parent: dict[Any, Any] = {}
+    heap = [(0, i, s) for i, s in enumerate(dist)]
     heapq.heapify(heap)
+    tick = len(heap)
     while heap:
-        d, u = heapq.heappop(heap)
+        d, _, u = heapq.heappop(heap)
         if d > dist[u]:
             continue
-        for v, w in adj.get(u, ()):
+        for v, w in succ(u):
             if d + w < dist.get(v, math.inf):
                 dist[v], parent[v] = d + w, u
-                heapq.heappush(heap, (d + w, v))
+                tick += 1
+                heapq.heappush(heap, (d + w, tick, v))
     return dist, parent
+
+
+def _ts_distances(inst: Instance, allowed: set[str], pis: list[str]) -> tuple[dict[str, float], dict[str, float]]:
+    """Least weights from a π-state to each state and from each state to a π-state, inside ``allowed``."""
+    fwd: dict[str, list[tuple[str, int]]] = {}
+    bwd: dict[str, list[tuple[str, int]]] = {}
+    for (s, t), w in inst.edges.items():  # type: ignore[union-attr]
+        if s in allowed and t in allowed:
+            fwd.setdefault(s, []).append((t, int(w)))
+            bwd.setdefault(t, []).append((s, int(w)))
+    d_in, _ = _dijkstra(lambda u: fwd.get(u, ()), pis)
+    d_out, _ = _dijkstra(lambda u: bwd.get(u, ()), pis)
+    return d_in, d_out
+
+
+def _recurrent(prod: Product, keep: np.ndarray) -> tuple[np.ndarray, set[str]]:
+    """Product nodes inside ``keep`` from which an accepting cycle inside ``keep`` is reachable (inside it), and
+    the TS states of the nodes on such cycles' components (a state the run visits forever is one of them)."""
+    idx = np.flatnonzero(keep)
+    adj = prod.adjacency[idx][:, idx]
+    accepting = np.zeros(len(idx), dtype=bool)
+    pos = {v: i for i, v in enumerate(idx.tolist())}
+    accepting[[pos[v] for v in prod.accepting if v in pos]] = True
+    good = np.flatnonzero(accepting_cycle_components(adj, accepting) >= 0)
+    out = np.zeros(len(prod.nodes), dtype=bool)
+    if len(good):
+        back = adj.T.tocsr()
+        seen = np.zeros(len(idx), dtype=bool)
+        for g in good.tolist():
+            if not seen[g]:
+                seen[breadth_first_order(back, g, directed=True, return_predecessors=False)] = True
+        out[idx[seen]] = True
+    return out, {prod.nodes[v][0] for v in idx[good].tolist()}
 
 
 def observation_bound(inst: Instance, shown: frozenset[str], lam: int, entry: int | None,
                       hidden: frozenset[str] = frozenset()) -> ObservationBound:
     """The bound for runs with observation ``shown`` (module docstring); ``entry``: the proven ``E*`` or None.
     ``hidden``: observables the prefix may show freely (the loop-counted semantics)."""
+    prod = build_product(inst, inst.mission)
     in_loop = {q for q in inst.states if inst.observed(q) <= shown}
     in_prefix = in_loop | {q for q in inst.states if inst.observed(q) - hidden <= shown} if hidden else in_loop
-    dist, parent = _dijkstra(inst, [inst.initial], in_prefix)
     pis = [q for q in in_loop if inst.optimize in inst.label(q)]
-    d_in, _ = _dijkstra(inst, pis, in_loop)
-    d_out, _ = _dijkstra(inst, pis, in_loop, reverse=True)
-    sub = inst.graph().subgraph(in_loop)
-    pi_set = set(pis)
-    comps = [c for c in nx.strongly_connected_components(sub)
-             if c & pi_set and (len(c) > 1 or any(sub.has_edge(q, q) for q in c))]
-    viable: dict[str, int] = {}
-    for comp in comps:
-        for x in comp:
-            if x in dist and d_in.get(x, math.inf) + d_out.get(x, math.inf) <= lam:
-                viable[x] = 0 if x in pi_set else int(lam - d_in[x])
-    ob = ObservationBound(frozenset(in_prefix), dist, parent, viable)
-    ob.bound = min((max(dist[x], 0 if entry is None else entry - t) for x, t in viable.items()), default=math.inf)
+    d_in, d_out = _ts_distances(inst, in_loop, pis)
+    keep = np.fromiter((q in in_loop for q, _ in prod.nodes), dtype=bool, count=len(prod.nodes))
+    recurrent, loop_states = _recurrent(prod, keep)
+    dist, parent = _dijkstra(
+        lambda u: ((v, prod.weight(u, v)) for v in prod.succ[u] if prod.nodes[v][0] in in_prefix),
+        [v for v in prod.initial if prod.nodes[v][0] in in_prefix])
+    viable: dict[int, int] = {}
+    for v in dist:
+        x = prod.nodes[v][0]
+        if recurrent[v] and x in loop_states and d_in.get(x, math.inf) + d_out.get(x, math.inf) <= lam:
+            viable[v] = 0 if inst.optimize in inst.label(x) else int(lam - d_in[x])
+    ob = ObservationBound(prod, dist, parent, viable)
+    ob.bound = min((max(dist[v], 0 if entry is None else entry - t) for v, t in viable.items()), default=math.inf)
     return ob
 
 
-def _walk_to(ob: ObservationBound, x: str, q0: str) -> list[str]:
-    path = [x]
-    while path[-1] != q0:
+def _walk_to(ob: ObservationBound, v: int) -> list[str]:
+    path = [v]
+    while path[-1] in ob.parent:
         path.append(ob.parent[path[-1]])
-    return path[::-1]
+    return [ob.prod.nodes[u][0] for u in reversed(path)]
 
 
 def reprefix(inst: Instance, plan: Plan, ob: ObservationBound) -> Plan | None:
-    """The incumbent's loop entered at one of its own states by the cheapest walk there, if that certifies with
-    the same decoy and is cheaper (the rotations tried cheapest first, at most :data:`MAX_REPREFIX`)."""
+    """The incumbent's loop entered at one of its own states by a cheapest product walk there, if that certifies
+    with the same decoy and is cheaper (tried cheapest first, at most :data:`MAX_REPREFIX`)."""
     loop = list(plan.rho.loop)
-    order = sorted((ob.dist[x], i) for i, x in enumerate(loop) if x in ob.dist and ob.dist[x] < plan.prefix_cost)
-    for _, i in order[:MAX_REPREFIX]:
-        walk = _walk_to(ob, loop[i], inst.initial)
-        lasso = Lasso(walk[:-1], loop[i:] + loop[:i])
-        cand = build_plan(inst, lasso, plan.xi, plan.gamma)
-        if cand.prefix_cost < plan.prefix_cost and certify(inst, cand).ok:
-            return cand
+    at: dict[str, list[int]] = {}
+    for i, x in enumerate(loop):
+        at.setdefault(x, []).append(i)
+    order = sorted((d, v) for v, d in ob.dist.items() if d < plan.prefix_cost and ob.prod.nodes[v][0] in at
+                   and v in ob.viable)
+    tried = 0
+    for _, v in order:
+        walk = _walk_to(ob, v)
+        for i in at[walk[-1]]:
+            tried += 1
+            if tried > MAX_REPREFIX:
+                return None
+            cand = build_plan(inst, Lasso(walk[:-1], loop[i:] + loop[:i]), plan.xi, plan.gamma)
+            if cand.prefix_cost < plan.prefix_cost and certify(inst, cand).ok:
+                return cand
     return None
 
 
