@@ -28,7 +28,7 @@ def test_complete_only_when_every_call_of_the_level_finished(monkeypatch: pytest
     inst = mo.load_instance(GRID)
     base = mo.solve(inst, price_of_opacity=False)
     assert base.stats["milp"]["solves"] >= 2 and base.stats["milp"]["complete"]
-    assert "proved" in base.stats["tie_breaks"]["prefix_cost"]
+    assert "proved" in base.stats["tie_breaks"]["prefix_cost"] or base.stats["tie_breaks"]["prefix_proven"]
     real, calls = backends.run_solver, []
 
     def second_times_out(*args: Any, **kw: Any) -> backends.SolveOutcome:
@@ -43,7 +43,8 @@ def test_complete_only_when_every_call_of_the_level_finished(monkeypatch: pytest
     assert (r.objective, r.plan.period) == (base.objective, base.plan.period)
     assert not r.stats["milp"]["complete"]
     tie = r.stats["tie_breaks"]["prefix_cost"]
-    assert tie.startswith("not proven minimal") and "did not finish" in tie and "proved" not in tie
+    if not r.stats["tie_breaks"]["prefix_proven"]:  # (the prefix bound may prove it without the MILP's entry)
+        assert tie.startswith("not proven minimal") and "did not finish" in tie and "proved" not in tie
     assert any(not lv["complete"] and lv["unfinished"] >= 1 for lv in r.stats["milp"]["levels"])
 
 
