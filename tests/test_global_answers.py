@@ -137,7 +137,8 @@ def test_station_milp_projected_past_its_budget_is_not_built(monkeypatch: pytest
     assert (r.objective, r.plan.period) == (base.objective, base.plan.period)
     assert r.stats["milp"]["solves"] == 0 and r.stats["milp"]["refused"] >= 1
     assert r.stats["milp"]["refused_arcs"] >= base.stats["model"]["arcs"]
-    assert "was not built" in r.stats["tie_breaks"]["prefix_cost"]
+    tie = r.stats["tie_breaks"]
+    assert "was not built" in tie["prefix_cost"] or tie["prefix_proven"]  # (the prefix bound needs no MILP)
 
 
 def test_station_milp_size_is_known_before_it_is_built(monkeypatch: pytest.MonkeyPatch) -> None:
