@@ -39,7 +39,7 @@ def settle_prefix(instance: Instance, method: str, result: Result, deadline: lim
         return
     tie = result.stats.setdefault("tie_breaks", {})
     cost = int(plan.prefix_cost)
-    if cost == 0 or method == "reference" or tie.get("prefix_cost") == "proven":
+    if cost == 0 or method == "reference" or tie.get("prefix_cost") == "proven" or tie.get("prefix_proven") is True:
         result.prefix_proven, result.prefix_bound = True, cost
         tie["prefix_cost"] = "proven" if cost == 0 or method != "reference" else \
             "proven (prefixes searched in objective order, within the reference's bounds)"
@@ -53,6 +53,9 @@ def settle_prefix(instance: Instance, method: str, result: Result, deadline: lim
             lb = None if lb is None else lb * scale
     except limits.TimeLimitReached:
         lb = None
+    engine_lb = tie.get("prefix_lower_bound")  # the engine's own valid bound (prefix_bound.py), in units of scale
+    if isinstance(engine_lb, int) and not isinstance(engine_lb, bool):
+        lb = engine_lb * scale if lb is None else max(lb, engine_lb * scale)
     result.prefix_bound = None if lb is None else min(lb, cost)
     result.prefix_proven = lb is not None and lb >= cost
     if result.prefix_proven:
