@@ -16,7 +16,6 @@ from typing import Any
 import networkx as nx
 
 from milp_opacity.errors import InstanceError
-from milp_opacity.ts.instance import Instance
 
 
 def state_name(node: Any) -> str:
@@ -83,17 +82,19 @@ def _same(a: Any, b: Any) -> bool:
 
 LEGAL_OPTIONS = ("decoys", "observation", "name", "ap_attr", "weight_attr", "pos_attr", "pos", "default_weight",
                  "propositions", "mission_hoa")
-"""Keywords of :func:`instance_from_networkx` beyond the mission (checked, so a typo is an error naming them)."""
+"""Keywords of :func:`networkx_fields` beyond the mission (checked, so a typo is an error naming them)."""
 
 
-def instance_from_networkx(
+def networkx_fields(
     graph: nx.Graph, *, initial: Any, formula: str, optimize: str, observable: Iterable[str],
     decoys: Iterable[str] | None = None, observation: str = "set", name: str | None = None,
     ap_attr: str = "aps", weight_attr: str = "weight", pos_attr: str = "pos",
     pos: Mapping[Any, Any] | None = None, default_weight: int | None = None,
     propositions: Iterable[str] | None = None, mission_hoa: str | None = None,
-) -> Instance:
-    """An instance from a directed or undirected (simple) graph; see the module docstring for node names.
+) -> dict[str, Any]:
+    """The ``Instance`` keywords for a directed or undirected (simple) graph; see the module docstring for names.
+
+    It returns keywords, not an ``Instance``, so this module sits below ``ts.instance`` (no import circle).
 
     ``pos`` (node -> (x, y)) overrides the nodes' ``pos_attr`` attribute; ``default_weight``
     is used for edges without ``weight_attr`` (otherwise such an edge is an error).
@@ -127,22 +128,10 @@ def instance_from_networkx(
         triples.append((names[s], names[t], w))
     edges = simple_edges(triples, graph.is_directed(), "from_networkx")
     node_ids = {q: node for node, q in names.items() if not isinstance(node, str)}
-    return Instance(
+    return dict(
         states=states, initial=names[initial], edges=edges, formula=formula, optimize=optimize,
         observable=split_names(observable), decoys=split_names(decoys),  # checked by Instance
         observation=observation, name=name or str(graph.graph.get("name") or "instance"),
         propositions=split_names(propositions), pos=positions or None, node_ids=node_ids or None, mission_hoa=mission_hoa,
     )
 
-
-def instance_to_networkx(instance: Instance) -> nx.DiGraph:
-    """The TS as a DiGraph on the original node ids, with ``aps`` (sorted list), ``pos`` and ``weight``."""
-    g = nx.DiGraph(name=instance.name)
-    for q, aps in instance.labels.items():
-        attrs: dict[str, Any] = {"aps": sorted(aps)}
-        if instance.pos and q in instance.pos:
-            attrs["pos"] = tuple(instance.pos[q])
-        g.add_node(instance.node(q), **attrs)
-    for (s, t), w in instance.edges.items():  # type: ignore[union-attr]
-        g.add_edge(instance.node(s), instance.node(t), weight=w)
-    return g

@@ -430,25 +430,31 @@ class Instance:
     @classmethod
     def from_networkx(cls, graph: nx.Graph, *, initial: Any, formula: str, optimize: str, observable: Iterable[str],
                       **options: Any) -> Instance:
-        """Build an instance from a networkx graph (see :func:`milp_opacity.ts.graphs.instance_from_networkx`).
+        """Build an instance from a networkx graph (see :func:`milp_opacity.ts.graphs.networkx_fields`).
 
         Nodes carry a list of APs (``aps``) and optionally a position (``pos``); edges carry a
         ``weight``.  An undirected graph gives both directions; non-string node ids
         (e.g. ``grid_2d_graph``'s tuples) are kept in :attr:`node_ids` (:meth:`node`).
         """
         from milp_opacity.keywords import check_keywords
-        from milp_opacity.ts.graphs import LEGAL_OPTIONS, instance_from_networkx
+        from milp_opacity.ts.graphs import LEGAL_OPTIONS, networkx_fields
 
         check_keywords("from_networkx", options, ("initial", "formula", "optimize", "observable") + LEGAL_OPTIONS,
                        InstanceError)
-        return instance_from_networkx(graph, initial=initial, formula=formula, optimize=optimize,
-                                      observable=observable, **options)
+        return Instance(**networkx_fields(graph, initial=initial, formula=formula, optimize=optimize,
+                                          observable=observable, **options))
 
     def to_networkx(self) -> nx.DiGraph:
         """The TS with its original node ids (``node_ids``), ``aps``, ``pos`` and ``weight`` attributes."""
-        from milp_opacity.ts.graphs import instance_to_networkx
-
-        return instance_to_networkx(self)
+        g = nx.DiGraph(name=self.name)
+        for q, aps in self.labels.items():
+            attrs: dict[str, Any] = {"aps": sorted(aps)}
+            if self.pos and q in self.pos:
+                attrs["pos"] = tuple(self.pos[q])
+            g.add_node(self.node(q), **attrs)
+        for (s, t), w in self.edges.items():  # type: ignore[union-attr]
+            g.add_edge(self.node(s), self.node(t), weight=w)
+        return g
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data in the instance-file layout (round-trips through :func:`load_instance`)."""
