@@ -27,7 +27,7 @@ import time
 from collections.abc import Iterator
 from typing import Any, TextIO
 
-from milp_opacity.progress import Progress
+from milp_opacity.progress_event import Progress
 
 ROOT_LOGGER = "milp_opacity"
 _HANDLER_MARK = "_milp_opacity_cli_handler"
