@@ -12,7 +12,7 @@ import statistics
 from collections import defaultdict
 from typing import Any
 
-from benchmarks.report import Run, _fmt, _geomean, _table, time_ratios
+from benchmarks.report_tables import Run, fmt, geomean, table, time_ratios
 from benchmarks.suites import CURRENT_SERIES, NEW_DEFAULT_SERIES, UNCONSTRAINED_SERIES
 
 
@@ -22,10 +22,10 @@ def ratio_rows(ratios: dict[str, list[tuple[Any, ...]]], extra: bool = False) ->
     groups = sorted(ratios.items()) + ([("all", [x for lst in ratios.values() for x in lst])] if len(ratios) > 1 else [])
     for fam, lst in groups:
         rr = [x[5] for x in lst]
-        row = [fam, str(len(rr)), _fmt(statistics.median(rr)), _fmt(max(rr)), _fmt(min(rr)), _fmt(_geomean(rr))]
+        row = [fam, str(len(rr)), fmt(statistics.median(rr)), fmt(max(rr)), fmt(min(rr)), fmt(geomean(rr))]
         if extra:
             diff = [x[3] - x[4] for x in lst]
-            row += [_fmt(statistics.median(diff)), _fmt(max(diff))]
+            row += [fmt(statistics.median(diff)), fmt(max(diff))]
         rows.append(row)
     return rows
 
@@ -66,18 +66,18 @@ def comparison_sections(runs: list[Run], new: str = NEW_DEFAULT_SERIES, current:
         parts.append(f"### New default vs current formulation: `{new}` / `{current}` wall time\n")
         parts.append("On every instance both solve with the same answer (a different answer is listed under "
                      "Checks). Below 1: the new default is faster; *worst* is its largest ratio.\n")
-        parts.append(_table(["family", "new solved", "current solved"],
+        parts.append(table(["family", "new solved", "current solved"],
                             [[f, n_new.get(f, "0/0"), n_cur.get(f, "0/0")] for f in sorted(set(n_new) | set(n_cur))])
                      + "\n")
         if ratios:
-            parts.append(_table(["family", "instances", "median", "worst", "best", "geo-mean"], ratio_rows(ratios))
+            parts.append(table(["family", "instances", "median", "worst", "best", "geo-mean"], ratio_rows(ratios))
                          + "\n")
     if new in present and floor in present:
         ratios = time_ratios(runs, new, floor, same_answer=False)
         if ratios:
             parts.append(f"### New default vs unconstrained: `{new}` / `{floor}` wall time (opacity's extra time)\n")
             parts.append("On every instance both solve; *extra* is the difference in seconds.\n")
-            parts.append(_table(["family", "instances", "median", "worst", "best", "geo-mean", "median extra [s]",
+            parts.append(table(["family", "instances", "median", "worst", "best", "geo-mean", "median extra [s]",
                                  "worst extra [s]"], ratio_rows(ratios, extra=True)) + "\n")
     mem = peak_memory(runs)
     milp_series = sorted(s for s in present if s.startswith("milp"))
@@ -86,10 +86,10 @@ def comparison_sections(runs: list[Run], new: str = NEW_DEFAULT_SERIES, current:
         header = ["family", "size"] + [f"{s} [MB]" for s in milp_series]
 
         def row(k: tuple[str, int]) -> list[str]:
-            return [k[0], str(k[1])] + [_fmt(mem[k].get(s), 4) for s in milp_series]
+            return [k[0], str(k[1])] + [fmt(mem[k].get(s), 4) for s in milp_series]
 
         parts.append("### Peak memory (resident set, MB, largest over seeds, any status)\n")
-        parts.append(_table(header, [row(k) for k in sorted(mem) if k[1] == largest[k[0]]]) + "\n")
-        parts.append("<details><summary>every size</summary>\n\n" + _table(header, [row(k) for k in sorted(mem)])
+        parts.append(table(header, [row(k) for k in sorted(mem) if k[1] == largest[k[0]]]) + "\n")
+        parts.append("<details><summary>every size</summary>\n\n" + table(header, [row(k) for k in sorted(mem)])
                      + "\n\n</details>\n")
     return parts
