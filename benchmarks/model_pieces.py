@@ -25,7 +25,7 @@ from milp_opacity.formulation.lifted import lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import ModelBounds, build_model
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.backends import make_solver, run_solver
-from milp_opacity.solvers.milp_oracle import _fixed_decoy_model
+from milp_opacity.solvers.milp_oracle import fixed_decoy_model
 from milp_opacity.ts.families import family
 
 
@@ -65,7 +65,7 @@ def connectivity_rows(time_limit: float) -> list[dict[str, Any]]:
     base = dict(max_multiplicity=prod.automaton.num_states)
     rows = []
     for mode in ("flow", "cuts"):
-        model, _ = _fixed_decoy_model(inst, prod, {"xi": plain_loop_graph(prod)}, dict(base, connectivity=mode),
+        model, _ = fixed_decoy_model(inst, prod, {"xi": plain_loop_graph(prod)}, dict(base, connectivity=mode),
                                       frozenset({"gather", "upload"}), 12, upto=24)
         _fix_multiplicity(model.xi, 1)
         status, secs = _solve(model, time_limit)

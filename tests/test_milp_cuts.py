@@ -178,8 +178,8 @@ def test_prefix_table_rows_are_the_cheapest_walks() -> None:
 ])
 def test_ts_period_vector_cut_only_when_no_ordering_works(case_study: mo.Instance, cycle: list[str], period: int,
                                                           run: str, unrealisable: bool) -> None:
-    from milp_opacity.solvers.milp_cuts import _unrealisable_period_vector
-    from milp_opacity.solvers.milp_state import _State
+    from milp_opacity.solvers.milp_cuts import unrealisable_period_vector
+    from milp_opacity.solvers.milp_state import State
 
     prod = build_product(case_study, case_study.mission)
     g = lifted_loop_graph(prod, 8) if run == "rho" else plain_loop_graph(prod)
@@ -189,7 +189,7 @@ def test_ts_period_vector_cut_only_when_no_ordering_works(case_study: mo.Instanc
         b.period_count[te].set_value(0)
     for a, c in zip(cycle, cycle[1:] + cycle[:1], strict=True):
         b.period_count[(a, c)].set_value(pyo.value(b.period_count[(a, c)]) + 1)
-    assert (_unrealisable_period_vector(case_study, model, run, period, 10_000, _State()) is not None) is unrealisable
+    assert (unrealisable_period_vector(case_study, model, run, period, 10_000, State()) is not None) is unrealisable
     if unrealisable:  # the cut removes exactly that vector
         z = {te: round(pyo.value(b.period_count[te])) for te in b.period_count if pyo.value(b.period_count[te]) > 0}
         add_period_nogood(model, run, z)

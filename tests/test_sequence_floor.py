@@ -185,8 +185,8 @@ def test_station_floor_cuts_refute_only_periods_without_a_decoy(seed: int) -> No
     """Every (E, P-interval) cut read off the station decoy sets holds for the product's exact decoy model."""
     import time
 
-    from milp_opacity.solvers.milp_cuts import _station_floor_cuts
-    from milp_opacity.solvers.milp_state import _State
+    from milp_opacity.solvers.floor_cuts import station_floor_cuts
+    from milp_opacity.solvers.milp_state import State
     from milp_opacity.solvers.station_oracle import ExactFallback
     from milp_opacity.solvers.stations import solve_stations
 
@@ -196,8 +196,8 @@ def test_station_floor_cuts_refute_only_periods_without_a_decoy(seed: int) -> No
     solve_stations(inst, time_limit=10, collect=got)
     if "oracle" not in got:
         pytest.skip("no station oracle: the instance ends before the decoy sets are built")
-    st = _State()
-    _station_floor_cuts(inst, got["oracle"], 0, 10, st)
+    st = State()
+    station_floor_cuts(inst, got["oracle"], 0, 10, st)
     exact = ExactFallback(inst, "highs", None, time.perf_counter())
     for observed, lo, hi in st.ep_cuts:
         assert observed is not None
@@ -207,8 +207,8 @@ def test_station_floor_cuts_refute_only_periods_without_a_decoy(seed: int) -> No
 
 def test_station_floor_cuts_are_counted_and_added_once_per_period_range() -> None:
     """Each period level adds the station floors of its new periods only; the result counts them."""
-    from milp_opacity.solvers.milp_cuts import _station_floor_cuts
-    from milp_opacity.solvers.milp_state import _State
+    from milp_opacity.solvers.floor_cuts import station_floor_cuts
+    from milp_opacity.solvers.milp_state import State
     from milp_opacity.solvers.stations import solve_stations
 
     inst = random_instance(3007, n_states=5, observation="sequence", n_aps=4, p_unlabelled=0.1, extra_edges=3)
@@ -216,10 +216,10 @@ def test_station_floor_cuts_are_counted_and_added_once_per_period_range() -> Non
     assert r.stats["floor_cuts"] >= 1 and r.stats["oracle"]["no_decoy_cuts"] >= r.stats["floor_cuts"]
     got: dict = {}
     solve_stations(inst.with_options(observation="set"), time_limit=10, collect=got)
-    st = _State()
-    _station_floor_cuts(inst, got["oracle"], 0, 12, st)
+    st = State()
+    station_floor_cuts(inst, got["oracle"], 0, 12, st)
     first = list(st.ep_cuts)
-    _station_floor_cuts(inst, got["oracle"], 12, 24, st)
+    station_floor_cuts(inst, got["oracle"], 12, 24, st)
     assert st.ep_cuts[:len(first)] == first and all(hi > 12 for _, _, hi in st.ep_cuts[len(first):])
 
 

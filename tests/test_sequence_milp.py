@@ -242,15 +242,15 @@ def test_every_word_cut_is_safe(name: str, monkeypatch: pytest.MonkeyPatch) -> N
     """Each TS-vector, support and letter-count cut the sequence oracle asks for removes no opaque run
     (checked against every opaque run within reference-sized bounds: loops ≤ 10 states, prefixes ≤ 3)."""
     inst, max_period = _safety_instance(name)
-    answers: list[tuple[int, milp_sequence._OracleAnswer]] = []
-    real = milp_sequence._SequenceOracle.__call__
+    answers: list[tuple[int, milp_sequence.OracleAnswer]] = []
+    real = milp_sequence.SequenceOracle.__call__
 
-    def spy(self: milp_sequence._SequenceOracle, prop: milp_sequence._Proposal) -> milp_sequence._OracleAnswer:
+    def spy(self: milp_sequence.SequenceOracle, prop: milp_sequence.Proposal) -> milp_sequence.OracleAnswer:
         ans = real(self, prop)
         answers.append((prop.period, ans))
         return ans
 
-    monkeypatch.setattr(milp_sequence._SequenceOracle, "__call__", spy)
+    monkeypatch.setattr(milp_sequence.SequenceOracle, "__call__", spy)
     r = mo.solve(inst, method="milp", max_period=max_period, set_relaxation=False)  # the lazy oracle's cuts
     cuts = [(p, a) for p, a in answers if a.outcome == "no_support"]
     if name != "prefix_order":  # there the first support has an opaque run: nothing may be cut

@@ -1,8 +1,8 @@
 """Decoding a loop support: the circuit search on a MILP solution, rotated onto its prefix row.
 
 The MILP sees edge counts; primitivity and the decoy's ratio depend on the order of
-the circuit, so :func:`_search_loop` looks through the Euler circuits of the support
-(``decode/euler.py``) for one that meets them, and :func:`_decode_run` turns it and
+the circuit, so :func:`search_loop` looks through the Euler circuits of the support
+(``decode/euler.py``) for one that meets them, and :func:`decode_run` turns it and
 the prefix row's walk into a TS lasso (docs/formulation.md, "Decoding").
 """
 
@@ -21,7 +21,7 @@ from milp_opacity.runs.semantics import surveillance_cost
 from milp_opacity.ts.instance import Instance
 
 
-def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
+def search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
                  run: str, gamma_first: str | None, budget: int) -> tuple[list[int] | None, str | None, bool, int]:
     """A circuit of the loop support realising (period, multiplicity) — and for xi an integral ratio for some γ."""
     if not counts:
@@ -33,7 +33,7 @@ def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, 
         order = ([gamma_first] if gamma_first else []) + [gm for gm in inst.decoys if gm != gamma_first]  # type: ignore[union-attr]
 
         def accept(nodes: list[int]) -> bool:
-            gamma_holder[0] = _harmonic_decoy(inst, [prod.ts_state(g.node_product(i)) for i in nodes], order)
+            gamma_holder[0] = harmonic_decoy(inst, [prod.ts_state(g.node_product(i)) for i in nodes], order)
             return gamma_holder[0] is not None
 
     res = find_circuit(g.edges, counts, start, lambda i: prod.ts_state(g.node_product(i)),
@@ -41,7 +41,7 @@ def _search_loop(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, 
     return res.circuit, gamma_holder[0], res.exhausted, res.steps
 
 
-def _harmonic_decoy(inst: Instance, loop: list[str], order: list[str]) -> str | None:
+def harmonic_decoy(inst: Instance, loop: list[str], order: list[str]) -> str | None:
     """The first γ in ``order`` for which the TS loop has an integral ratio ``J(π) = k·J(γ)``, if any."""
     jp = surveillance_cost(inst, loop, inst.optimize)
     for gm in order:
@@ -51,7 +51,7 @@ def _harmonic_decoy(inst: Instance, loop: list[str], order: list[str]) -> str | 
     return None
 
 
-def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
+def decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
                 walk: list[int], run: str, model: pyo.ConcreteModel,
                 budget: int) -> tuple[Lasso | None, str | None, bool, int]:
     """Loop circuit (searched) + the prefix row's product walk → a TS lasso, or None if no ordering works."""
@@ -59,7 +59,7 @@ def _decode_run(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, i
     chosen = None
     if run == "xi":
         chosen = next(gm for gm in inst.decoys if pyo.value(model.decoy_choice[gm]) > 0.5)  # type: ignore[union-attr]
-    circuit, gamma, exhausted, steps = _search_loop(inst, prod, g, counts, mult, period, run, chosen, budget)
+    circuit, gamma, exhausted, steps = search_loop(inst, prod, g, counts, mult, period, run, chosen, budget)
     if circuit is None:
         return None, None, exhausted, steps
     # rotate the circuit to start where the prefix enters (rotation keeps period, primitivity, gaps)
@@ -92,7 +92,7 @@ def _every_circuit(edges: list[tuple[int, int]], counts: dict[int, int], start: 
     return found, res.exhausted, res.steps
 
 
-def _all_circuits(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
+def all_circuits(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int, int], mult: int, period: int,
                   budget: int) -> tuple[list[list[int]], bool, int]:
     """Every valid ordering of a loop support (circuits of :func:`_every_circuit`).
 
@@ -106,7 +106,7 @@ def _all_circuits(inst: Instance, prod: Product, g: LoopGraph, counts: dict[int,
                           lambda e: g.edge_weight[e], period, mult, budget)
 
 
-def _ts_vector_graph(inst: Instance, z: dict[tuple[str, str], int]) -> tuple[
+def ts_vector_graph(inst: Instance, z: dict[tuple[str, str], int]) -> tuple[
         list[str], list[tuple[int, int]], dict[int, int], list[int]]:
     """A TS period vector as a small graph: (states, edges, edge counts, edge weights) for the circuit search."""
     nodes = sorted({q for te in z for q in te})
@@ -115,13 +115,13 @@ def _ts_vector_graph(inst: Instance, z: dict[tuple[str, str], int]) -> tuple[
     return nodes, edges, {e: c for e, c in enumerate(z.values())}, [inst.weight(a, c) for a, c in z]
 
 
-def _period_orderings(inst: Instance, z: dict[tuple[str, str], int], period: int,
+def period_orderings(inst: Instance, z: dict[tuple[str, str], int], period: int,
                       budget: int) -> tuple[list[list[str]], bool, int]:
     """Every ordering of a TS period vector ``z`` that is a primitive closed walk of weight ``period``
     (each cyclic ordering once, as a TS loop).  Returns (loops, exhausted, steps)."""
     if not z:
         return [], False, 0
-    nodes, edges, counts, weights = _ts_vector_graph(inst, z)
+    nodes, edges, counts, weights = ts_vector_graph(inst, z)
     found, exhausted, steps = _every_circuit(edges, counts, edges[0][0], lambda i: nodes[i], lambda e: weights[e],
                                              period, 1, budget)
     return [[nodes[i] for i in c] for c in found], exhausted, steps

@@ -105,7 +105,7 @@ class Plan:
     def save(self, path: str | Path) -> None:
         from milp_opacity.files import check_writable
 
-        _atomic_write(check_writable(path, "the plan file", PlanError), json.dumps(self.to_dict(), indent=2) + "\n")
+        atomic_write(check_writable(path, "the plan file", PlanError), json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> Plan:
@@ -127,7 +127,7 @@ class Plan:
         return "\n".join(lines)
 
 
-def _atomic_write(path: Path, text: str) -> None:
+def atomic_write(path: Path, text: str) -> None:
     """Write all or nothing: a unique temporary file in the same folder, renamed into place."""
     import os
     import tempfile
@@ -178,3 +178,6 @@ def _short(value: Any) -> str:
     import reprlib
 
     return reprlib.repr(value)
+
+
+_atomic_write = atomic_write  # (the old name: solvers/result.py and formulation/export.py import it)

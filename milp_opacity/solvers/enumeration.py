@@ -19,14 +19,14 @@ from typing import Any
 
 from milp_opacity.errors import OptionError
 from milp_opacity.product.product import build_product
-from milp_opacity.solvers.enumeration_decoys import _decoys_for_gamma
-from milp_opacity.solvers.enumeration_rho import _match_rho
+from milp_opacity.solvers.enumeration_decoys import decoys_for_gamma
+from milp_opacity.solvers.enumeration_rho import match_rho
 from milp_opacity.solvers.enumeration_search import (
+    Budget,
+    Decoy,
+    Search,
+    Stop,
     Target,
-    _Budget,
-    _Decoy,
-    _Search,
-    _Stop,
 )
 from milp_opacity.solvers.options import TIME_LIMIT, VERBOSE, OptionSpec, declare_options
 from milp_opacity.solvers.result import Result, Status, Termination
@@ -74,12 +74,12 @@ def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, ti
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + float(time_limit)
     inst = instance
-    search = _Search(inst, verbose)
+    search = Search(inst, verbose)
     search.stats.update(per_gamma={g: {} for g in inst.decoys}, rho_walks=0, rho_walks_accepted=0,  # type: ignore[union-attr]
                         rho_dfs_steps=0, candidates=0, certified=0, certificate_failures=0)
-    index: dict[tuple[int, Target], list[_Decoy]] = {}
-    xi_budget = _Budget(max_cycles, deadline)
-    rho_budget = _Budget(max_cycles, deadline)
+    index: dict[tuple[int, Target], list[Decoy]] = {}
+    xi_budget = Budget(max_cycles, deadline)
+    rho_budget = Budget(max_cycles, deadline)
     stop: Termination | None = None
     stop_side = ""
     build_time = 0.0
@@ -92,15 +92,15 @@ def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, ti
         search.log(f"built products and synthesizers in {build_time:.3f} s")
         try:
             for gamma in inst.decoys:  # type: ignore[union-attr]
-                _decoys_for_gamma(inst, gamma, xi_budget, search, max_cycle_length, synthesizer_laps, index)
+                decoys_for_gamma(inst, gamma, xi_budget, search, max_cycle_length, synthesizer_laps, index)
                 search.log(f"gamma={gamma}: {search.stats['per_gamma'][gamma]}")
-        except _Stop as s:
+        except Stop as s:
             if s.termination == Termination.TIME_LIMIT:
                 raise
             stop, stop_side = s.termination, "decoy"  # go on with the decoys found so far
             search.log("decoy enumeration stopped by the cycle budget; matching the decoys found so far")
-        _match_rho(inst, index, rho_budget, search, max_cycle_length)
-    except _Stop as s:
+        match_rho(inst, index, rho_budget, search, max_cycle_length)
+    except Stop as s:
         if s.termination == Termination.BUDGET_LIMIT:
             stop_side = "decoy and rho" if stop_side else "rho"
         stop = s.termination
@@ -110,7 +110,7 @@ def solve_enumeration(instance: Instance, *, max_cycles: int | None = 100000, ti
                    max_cycle_length, synthesizer_laps)
 
 
-def _result(search: _Search, index: dict[tuple[int, Target], list[_Decoy]], xi_budget: _Budget, rho_budget: _Budget,
+def _result(search: Search, index: dict[tuple[int, Target], list[Decoy]], xi_budget: Budget, rho_budget: Budget,
             stop: Termination | None, stop_side: str, t0: float, build_time: float, max_cycles: int | None,
             time_limit: float | None, max_cycle_length: int | None, synthesizer_laps: int) -> Result:
     """The enumeration's Result: its statistics, what it explored (the scope of any claim) and why it stopped."""
@@ -152,7 +152,7 @@ def _result(search: _Search, index: dict[tuple[int, Target], list[_Decoy]], xi_b
     ).settle_scope()
 
 
-def _infeasibility_reason(stats: dict[str, Any], index: dict[tuple[int, Target], list[_Decoy]]) -> str:
+def _infeasibility_reason(stats: dict[str, Any], index: dict[tuple[int, Target], list[Decoy]]) -> str:
     per = stats["per_gamma"].values()
     if not any(s.get("accepting_decoy_loops") for s in per):
         return ("no accepting product cycle follows a synthesizer cycle for any gamma "

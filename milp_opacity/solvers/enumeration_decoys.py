@@ -9,15 +9,15 @@ from milp_opacity.runs.lasso import Lasso, primitive_root_length
 from milp_opacity.runs.semantics import loop_weight, observed_word
 from milp_opacity.solvers.enumeration_search import (
     MAX_DECOYS_PER_TARGET,
+    Budget,
+    Decoy,
+    NoTracker,
+    Search,
+    SetTracker,
     Target,
-    _Budget,
-    _Decoy,
-    _min_rotation,
-    _NoTracker,
-    _path_to,
-    _prefix_search,
-    _Search,
-    _SetTracker,
+    min_rotation,
+    path_to,
+    prefix_search,
 )
 from milp_opacity.synthesizer.bipartite import build_synthesizer
 from milp_opacity.ts.instance import Instance
@@ -48,8 +48,8 @@ def _max_gaps(inst: Instance, loop: list[str], aps: tuple[str, ...]) -> list[flo
     return out
 
 
-def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Search, max_len: int | None,
-                      laps: int, index: dict[tuple[int, Target], list[_Decoy]]) -> None:
+def decoys_for_gamma(inst: Instance, gamma: str, budget: Budget, search: Search, max_len: int | None,
+                      laps: int, index: dict[tuple[int, Target], list[Decoy]]) -> None:
     synth = build_synthesizer(inst, gamma)
     prod = synth.product
     pi = inst.optimize
@@ -62,18 +62,18 @@ def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Sear
     parent: dict[tuple[int, Any], tuple[int, Any] | None] = {}
     if inst.observation == "set":
         # ξ's prefix is free: every observable set a prefix can collect on the way to the loop is an option.
-        dist, parent = _prefix_search(inst, prod, _SetTracker(None))
+        dist, parent = prefix_search(inst, prod, SetTracker(None))
         reach = {}
         for (v, s) in sorted(dist, key=lambda k: (dist[k], k[0], sorted(k[1]))):
             reach.setdefault(v, []).append((s, (v, s)))
     else:
         # sequence model: ξ takes the cheapest prefix to each entry state of its loop (a baseline shortcut)
-        dist, parent = _prefix_search(inst, prod, _NoTracker())
+        dist, parent = prefix_search(inst, prod, NoTracker())
         plain: dict[int, tuple[int, Any]] = {v: (v, t) for v, t in dist}
 
     def handle(pc: tuple[int, ...]) -> None:
         pc = pc[: primitive_root_length(pc)]  # an unrolled lap may go round a product cycle twice
-        key = _min_rotation(pc)
+        key = min_rotation(pc)
         if key in seen:
             return
         seen.add(key)
@@ -98,10 +98,10 @@ def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Sear
                 for s, rkey in reach.get(v, []):
                     e = s.union(*loop_obs)
                     if all(e != t for t, _ in options):
-                        path = _path_to(parent, rkey)
+                        path = path_to(parent, rkey)
                         options.append((e, Lasso([prod.ts_state(u) for u in path[:-1]], rot)))
             elif v in plain:
-                path = _path_to(parent, plain[v])
+                path = path_to(parent, plain[v])
                 xi = Lasso([prod.ts_state(u) for u in path[:-1]], rot)
                 w = observed_word(inst, xi)
                 if all(w != t for t, _ in options):
@@ -109,7 +109,7 @@ def _decoys_for_gamma(inst: Instance, gamma: str, budget: _Budget, search: _Sear
         for target, xi in options:
             lst = index.setdefault((per, target), [])
             if len(lst) < MAX_DECOYS_PER_TARGET:
-                lst.append(_Decoy(gamma, xi, per, k))
+                lst.append(Decoy(gamma, xi, per, k))
                 st["decoy_targets"] += 1
 
     for cyc in synth.cycles(length_bound=max_len):

@@ -13,22 +13,22 @@ from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso, primitive_root_length
 from milp_opacity.runs.semantics import surveillance_cost
 from milp_opacity.solvers.enumeration_search import (
+    Budget,
+    Decoy,
+    Search,
+    SetTracker,
     Target,
-    _Budget,
-    _Decoy,
-    _min_rotation,
-    _path_to,
-    _prefix_search,
-    _Search,
-    _SetTracker,
-    _WordTracker,
+    WordTracker,
+    min_rotation,
+    path_to,
+    prefix_search,
 )
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.ts.instance import Instance
 
 
 def _closed_walks(inst: Instance, period: int, allowed: set[str], order: list[str], max_len: int | None,
-                  limit_j: Callable[[], float], budget: _Budget, search: _Search,
+                  limit_j: Callable[[], float], budget: Budget, search: Search,
                   words: list[tuple[frozenset[str], ...]] | None = None) -> Iterator[tuple[str, ...]]:
     """Closed walks of weight exactly ``period`` over ``allowed`` states, each starting at its smallest state.
 
@@ -51,7 +51,7 @@ def _follow(words: list[tuple[frozenset[str], ...]], cands: frozenset[tuple[int,
 
 
 def _walks_from(inst: Instance, s: str, sub: set[str], period: int, max_len: int | None,
-                limit_j: Callable[[], float], budget: _Budget, search: _Search,
+                limit_j: Callable[[], float], budget: Budget, search: Search,
                 words: list[tuple[frozenset[str], ...]] | None) -> Iterator[tuple[str, ...]]:
     """Iterative DFS (walks can be long) over walks from ``s`` inside ``sub``, pruned by the distance back to ``s``."""
     pi = inst.optimize
@@ -163,7 +163,7 @@ def _accepting_entries(prod: Product, by_ts: dict[str, list[int]], walk: tuple[s
     return out
 
 
-def _match_rho(inst: Instance, index: dict[tuple[int, Target], list[_Decoy]], budget: _Budget, search: _Search,
+def match_rho(inst: Instance, index: dict[tuple[int, Target], list[Decoy]], budget: Budget, search: Search,
                max_len: int | None) -> None:
     prod = build_product(inst, inst.mission)
     search.stats["rho_product"] = prod.sizes()
@@ -225,7 +225,7 @@ def _match_rho(inst: Instance, index: dict[tuple[int, Target], list[_Decoy]], bu
                     continue
                 search.bump("candidates")
                 _, j, key = best_entry
-                path = _path_to(parent, key)
+                path = path_to(parent, key)
                 rho = Lasso([prod.ts_state(u) for u in path[:-1]], walk[j:] + walk[:j])
                 _offer(inst, search, rho, index[(per, target)])
 
@@ -240,8 +240,8 @@ class _Trackers:
 
     def get(self, target: Target) -> tuple[Any, dict[int, list[tuple[int, Any]]], dict[tuple[int, Any], Any]]:
         if target not in self.cache:
-            tr = _SetTracker(target) if self.inst.observation == "set" else _WordTracker(target)  # type: ignore[arg-type]
-            dist, parent = _prefix_search(self.inst, self.prod, tr)
+            tr = SetTracker(target) if self.inst.observation == "set" else WordTracker(target)  # type: ignore[arg-type]
+            dist, parent = prefix_search(self.inst, self.prod, tr)
             at: dict[int, list[tuple[int, Any]]] = {}
             for (v, t), d in dist.items():
                 at.setdefault(v, []).append((d, t))
@@ -270,10 +270,10 @@ def _cheapest_entry(tr: Any, at: dict[int, list[tuple[int, Any]]], entries: list
 
 def _is_min_rotation(walk: tuple[str, ...], rank: dict[str, int]) -> bool:
     idx = tuple(rank[q] for q in walk)
-    return _min_rotation(idx) == idx
+    return min_rotation(idx) == idx
 
 
-def _offer(inst: Instance, search: _Search, rho: Lasso, decoys: list[_Decoy]) -> None:
+def _offer(inst: Instance, search: Search, rho: Lasso, decoys: list[Decoy]) -> None:
     """Turn a match into a plan; keep it if it beats the best and passes the checker."""
     for dec in decoys:
         plan = build_plan(inst, rho, dec.xi, dec.gamma)

@@ -23,14 +23,14 @@ Target = Hashable  # frozenset[str] (set model) or ObsWord (sequence model)
 MAX_DECOYS_PER_TARGET = 3  # spare witnesses in case one fails certification (it should not)
 
 
-class _Stop(Exception):
+class Stop(Exception):
     def __init__(self, termination: Termination) -> None:
         super().__init__(termination.value)
         self.termination = termination
 
 
 @dataclass
-class _Budget:
+class Budget:
     """Counts enumerated cycles against ``max_cycles`` and watches the wall clock."""
 
     limit: int | None
@@ -39,17 +39,17 @@ class _Budget:
 
     def tick(self) -> None:
         if self.limit is not None and self.used >= self.limit:
-            raise _Stop(Termination.BUDGET_LIMIT)
+            raise Stop(Termination.BUDGET_LIMIT)
         self.used += 1
         self.check_time()
 
     def check_time(self) -> None:
         if self.deadline is not None and time.perf_counter() > self.deadline:
-            raise _Stop(Termination.TIME_LIMIT)
+            raise Stop(Termination.TIME_LIMIT)
 
 
 @dataclass
-class _Decoy:
+class Decoy:
     gamma: str
     xi: Lasso
     period: int
@@ -57,7 +57,7 @@ class _Decoy:
 
 
 @dataclass
-class _Search:
+class Search:
     """Mutable state of one run: the best certified plan, counters and the log."""
 
     inst: Instance
@@ -78,7 +78,7 @@ class _Search:
 # ---------------------------------------------------------------------------------------------
 # observation trackers: what a prefix must have shown so that the run shows the target
 # ---------------------------------------------------------------------------------------------
-class _SetTracker:
+class SetTracker:
     """Set model: the observable propositions seen so far, never outside ``target`` (``None``: unconstrained)."""
 
     def __init__(self, target: frozenset[str] | None) -> None:
@@ -96,7 +96,7 @@ class _SetTracker:
         return t.union(*loop_obs) == self.target
 
 
-class _NoTracker:
+class NoTracker:
     """No observation constraint: plain cheapest prefixes."""
 
     def start(self, obs: frozenset[str]) -> int:
@@ -106,7 +106,7 @@ class _NoTracker:
         return 0
 
 
-class _WordTracker:
+class WordTracker:
     """Sequence model: how many letters of the target word ``u·v^ω`` (positions wrap in ``v``) were read."""
 
     def __init__(self, target: ObsWord) -> None:
@@ -145,7 +145,7 @@ class _WordTracker:
         return True
 
 
-def _prefix_search(inst: Instance, prod: Product, tracker: Any) -> tuple[dict[tuple[int, Any], int],
+def prefix_search(inst: Instance, prod: Product, tracker: Any) -> tuple[dict[tuple[int, Any], int],
                                                                           dict[tuple[int, Any], tuple[int, Any] | None]]:
     """Cheapest product paths from the initial states to every ``(product state, tracker state)``."""
     obs = [inst.observed(q) for q, _ in prod.nodes]
@@ -179,7 +179,7 @@ def _prefix_search(inst: Instance, prod: Product, tracker: Any) -> tuple[dict[tu
     return dist, parent
 
 
-def _path_to(parent: dict[tuple[int, Any], tuple[int, Any] | None], key: tuple[int, Any]) -> list[int]:
+def path_to(parent: dict[tuple[int, Any], tuple[int, Any] | None], key: tuple[int, Any]) -> list[int]:
     out = []
     cur: tuple[int, Any] | None = key
     while cur is not None:
@@ -188,6 +188,6 @@ def _path_to(parent: dict[tuple[int, Any], tuple[int, Any] | None], key: tuple[i
     return out[::-1]
 
 
-def _min_rotation(seq: tuple[int, ...]) -> tuple[int, ...]:
+def min_rotation(seq: tuple[int, ...]) -> tuple[int, ...]:
     k = least_rotation(seq)
     return seq[k:] + seq[:k]

@@ -41,12 +41,12 @@ from milp_opacity.formulation.export import check_model_path
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.backends import BACKENDS, make_solver, require_backend, unknown_backend
-from milp_opacity.solvers.milp_engine import _Engine
-from milp_opacity.solvers.milp_levels import _search_levels
-from milp_opacity.solvers.milp_oracle import _decoy_oracle
+from milp_opacity.solvers.milp_engine import Engine
+from milp_opacity.solvers.milp_levels import search_levels
+from milp_opacity.solvers.milp_oracle import decoy_oracle
 from milp_opacity.solvers.milp_report import _report
-from milp_opacity.solvers.milp_sequence import _SequenceOracle
-from milp_opacity.solvers.milp_state import _OracleAnswer, _State
+from milp_opacity.solvers.milp_sequence import SequenceOracle
+from milp_opacity.solvers.milp_state import OracleAnswer, State
 from milp_opacity.solvers.options import TIME_LIMIT, VERBOSE, OptionSpec, declare_options
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.solvers.station_oracle import DecoyOracle
@@ -219,10 +219,10 @@ def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *,
     prod = build_product(instance, instance.mission)
     bounds_base = dict(max_multiplicity=max(1, prod.automaton.num_states))
     xi_graph = plain_loop_graph(prod)
-    eng = _Engine(instance, prod, xi_graph, bounds_base, dict(bounds_base, connectivity=connectivity), j_star, pmax,
+    eng = Engine(instance, prod, xi_graph, bounds_base, dict(bounds_base, connectivity=connectivity), j_star, pmax,
                   min(pmax, max_gap) if max_gap is not None else pmax, opt, solver, verbose, t_start, time_limit,
                   max_iterations, decode_budget, formulation, decoy_clocks, split_multiplicity, rho_layers,
-                  write_model, _State())
+                  write_model, State())
     eng.station_oracle, eng.key_floor = pre.station_oracle, pre.key_floor
     result.stats["product"] = prod.sizes()
     result.stats["xi_graph"] = {"nodes": xi_graph.num_nodes, "edges": xi_graph.num_edges}
@@ -230,7 +230,7 @@ def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *,
         _attach_oracle(eng)
     # the set relaxation's best sequence-opaque plan starts the search, unless it lies outside a user's bound
     seed = pre.seed if pre.seed is not None and (max_period is None or pre.seed.period <= max_period) else None
-    srch = _search_levels(eng, result, adaptive, max_gap, seed, pre.seed_from)
+    srch = search_levels(eng, result, adaptive, max_gap, seed, pre.seed_from)
     _report(eng, srch, result, mip_gap, max_gap)
     if seed is not None and result.plan is not None and (result.plan.J_rho, result.plan.period) == (
             seed.J_rho, seed.period):
@@ -238,21 +238,21 @@ def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *,
     return result
 
 
-def _attach_oracle(eng: _Engine) -> None:
+def _attach_oracle(eng: Engine) -> None:
     """The decoy oracle rho's master consults: (E, P) for the set model, rho's support for the sequence model."""
     instance, prod, st = eng.instance, eng.prod, eng.st
     ts_prod = build_product(instance, "true")
 
-    def set_oracle(observed: frozenset[str], period: int, top: int) -> _OracleAnswer:
+    def set_oracle(observed: frozenset[str], period: int, top: int) -> OracleAnswer:
         ans = _station_answer(eng.station_oracle, observed, period, top)
         if ans is not None:
             st.station_answers += 1
             return ans
-        return _decoy_oracle(instance, prod, ts_prod, eng.xi_graph, eng.bounds_kw, observed, period, top, eng.opt,
+        return decoy_oracle(instance, prod, ts_prod, eng.xi_graph, eng.bounds_kw, observed, period, top, eng.opt,
                              eng.solver, st, eng.verbose, eng.t_start, eng.time_limit, eng.max_iterations,
                              eng.decode_budget)
     if instance.observation == "sequence":
-        eng.sequence = _SequenceOracle(instance, prod, ts_prod, eng.xi_graph, eng.bounds_kw, eng.opt, eng.solver, st,
+        eng.sequence = SequenceOracle(instance, prod, ts_prod, eng.xi_graph, eng.bounds_kw, eng.opt, eng.solver, st,
                                        eng.verbose, eng.t_start, eng.time_limit, eng.max_iterations,
                                        eng.decode_budget, set_oracle)
         eng.oracle = eng.sequence
@@ -261,7 +261,7 @@ def _attach_oracle(eng: _Engine) -> None:
 
 
 def _station_answer(oracle: DecoyOracle | None, observed: frozenset[str], period: int,
-                    top: int) -> _OracleAnswer | None:
+                    top: int) -> OracleAnswer | None:
     """The set relaxation's station oracle on ``(E, P)`` (sequence model), or None where it cannot decide.
 
     Its question is the set oracle's (is there a decoy showing ``E`` with period ``P``?) in the same
@@ -271,10 +271,10 @@ def _station_answer(oracle: DecoyOracle | None, observed: frozenset[str], period
         return None
     ans = oracle.ask(oracle.bits_of(observed), period, top)
     if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:
-        return _OracleAnswer("found", ans.decoy, ans.gamma)
+        return OracleAnswer("found", ans.decoy, ans.gamma)
     if ans.outcome == "none":
         infinite = ans.upto is None and ans.how == "upper set"  # no decoy at any period ≥ P
-        return _OracleAnswer("none", upto=top if infinite else min(top, ans.upto or period))
+        return OracleAnswer("none", upto=top if infinite else min(top, ans.upto or period))
     return None
 
 

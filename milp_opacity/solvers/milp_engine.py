@@ -1,5 +1,5 @@
-"""What every model of one lazy solve shares (:class:`_Engine`) and how far its period-level search got
-(:class:`_Search`); split from ``solvers/milp.py`` so the report can read both without an import circle."""
+"""What every model of one lazy solve shares (:class:`Engine`) and how far its period-level search got
+(:class:`Search`); split from ``solvers/milp.py`` so the report can read both without an import circle."""
 
 from __future__ import annotations
 
@@ -10,17 +10,17 @@ from typing import TYPE_CHECKING, Any
 from milp_opacity import progress
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.product.product import Product
-from milp_opacity.solvers.milp_state import _OracleAnswer, _Proposal, _State
+from milp_opacity.solvers.milp_state import OracleAnswer, Proposal, State
 from milp_opacity.solvers.result import Plan, Termination
 from milp_opacity.ts.instance import Instance
 
 if TYPE_CHECKING:
-    from milp_opacity.solvers.milp_sequence import _SequenceOracle
+    from milp_opacity.solvers.milp_sequence import SequenceOracle
     from milp_opacity.solvers.station_oracle import DecoyOracle
 
 
 @dataclass
-class _Engine:
+class Engine:
     """What every model of one solve shares: the instance, its product, the options and the state."""
 
     instance: Instance
@@ -43,15 +43,15 @@ class _Engine:
     split_multiplicity: bool
     rho_layers: bool
     write_model: str | None
-    st: _State
-    oracle: Callable[[_Proposal], _OracleAnswer] | None = None
-    sequence: _SequenceOracle | None = None  # the sequence model's oracle (its statistics go to the result)
+    st: State
+    oracle: Callable[[Proposal], OracleAnswer] | None = None
+    sequence: SequenceOracle | None = None  # the sequence model's oracle (its statistics go to the result)
     station_oracle: DecoyOracle | None = None  # the set relaxation's station decoy oracle (sequence model)
     key_floor: tuple[int, int] | None = None  # (J, P): every opaque plan's key is ≥ it (the relaxations' optimum)
 
 
 @dataclass
-class _Search:
+class Search:
     """The period-level loop's progress: the incumbent and how far the search is proven."""
 
     incumbent: Plan | None = None
@@ -65,10 +65,14 @@ class _Search:
 
     def offer(self, plan: Plan | None, outcome: str) -> None:
         """Keep ``plan`` if it beats the incumbent."""
-        if plan is not None and (self.incumbent is None or _key(plan) < _key(self.incumbent)):
+        if plan is not None and (self.incumbent is None or plan_key(plan) < plan_key(self.incumbent)):
             self.incumbent, self.incumbent_exact = plan, outcome == "optimal"
             progress.report("milp", best=plan.J_rho, period=plan.period)
 
 
-def _key(plan: Plan) -> tuple[float, int, int]:
+def plan_key(plan: Plan) -> tuple[float, int, int]:
     return (plan.J_rho, plan.period, plan.prefix_cost)
+
+
+# The old names: solvers/milp_report.py imports them.
+_Engine, _Search, _key = Engine, Search, plan_key

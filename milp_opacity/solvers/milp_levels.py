@@ -26,10 +26,11 @@ from milp_opacity.formulation.milp_model import (
 )
 from milp_opacity.limits import TimeLimitReached, stop_termination
 from milp_opacity.product.product import build_product
-from milp_opacity.solvers.milp_cuts import _apply_cut, _floor_cuts, _station_floor_cuts
-from milp_opacity.solvers.milp_engine import _Engine, _Search
-from milp_opacity.solvers.milp_loop import _cut_loop, out_of_time
-from milp_opacity.solvers.milp_state import _edge_keys
+from milp_opacity.solvers.floor_cuts import floor_cuts, station_floor_cuts
+from milp_opacity.solvers.milp_cuts import apply_cut
+from milp_opacity.solvers.milp_engine import Engine, Search
+from milp_opacity.solvers.milp_loop import cut_loop, out_of_time
+from milp_opacity.solvers.milp_state import edge_keys
 from milp_opacity.solvers.result import Plan, Result, Termination
 
 log = logging.getLogger("milp_opacity.milp")
@@ -38,8 +39,8 @@ RAISE_CAP = 16
 """With a time limit and no max_period, the period bound is doubled while time allows, up to this factor."""
 
 
-def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | None,
-                   seed: Plan | None = None, seed_from: str = "") -> _Search:
+def search_levels(eng: Engine, result: Result, adaptive: bool, max_gap: int | None,
+                   seed: Plan | None = None, seed_from: str = "") -> Search:
     """Period levels in turn (raised while time allows when ``adaptive``); a stop keeps the incumbent.
 
     ``seed``: a certified plan to start from (the sequence model's relaxation: an own-decoy run, or a relaxation's
@@ -48,7 +49,7 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
     beats it), ``J_rho < J_seed`` after: the seed is optimal within every level completed past its period."""
     instance, prod, xi_graph, j_star, pmax = eng.instance, eng.prod, eng.xi_graph, eng.j_star, eng.pmax
     formulation, bounds_base = eng.formulation, eng.bounds_base
-    srch = _Search()
+    srch = Search()
     if seed is not None:
         srch.offer(seed, "optimal")
         result.stats["seed"] = {"J_rho": seed.J_rho, "period": seed.period, "from": seed_from or "given"}
@@ -62,9 +63,9 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
         try:
             if formulation != "monolithic":
                 if eng.station_oracle is not None:  # the relaxation's station decoy sets: exact, and far cheaper
-                    added = _station_floor_cuts(instance, eng.station_oracle, floors_done, plevel, eng.st)
+                    added = station_floor_cuts(instance, eng.station_oracle, floors_done, plevel, eng.st)
                 else:
-                    added = _floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done,
+                    added = floor_cuts(instance, prod, xi_graph, bounds_base["max_multiplicity"], floors_done,
                                         plevel, eng.st)
                 result.stats["floor_cuts"] = result.stats.get("floor_cuts", 0) + added
                 floors_done = plevel
@@ -91,12 +92,12 @@ def _search_levels(eng: _Engine, result: Result, adaptive: bool, max_gap: int | 
     return srch
 
 
-def _time_left(eng: _Engine) -> float:
+def _time_left(eng: Engine) -> float:
     assert eng.time_limit is not None
     return eng.time_limit - (time.perf_counter() - eng.t_start)
 
 
-def _level_tasks(eng: _Engine, srch: _Search, plevel: int) -> list[int | None]:
+def _level_tasks(eng: Engine, srch: Search, plevel: int) -> list[int | None]:
     """rho's clock bounds to try at this period level (``None``: the decoy-only model first)."""
     j_star = int(eng.j_star)
     if eng.formulation != "monolithic" and srch.incumbent is None:
@@ -117,7 +118,7 @@ def _level_tasks(eng: _Engine, srch: _Search, plevel: int) -> list[int | None]:
     return [None]
 
 
-def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
+def _solve_level(eng: Engine, srch: Search, plevel: int) -> None:
     """Every model of one period level, in turn, until the level has its best plan (or a stop)."""
     st = eng.st
     tasks = _level_tasks(eng, srch, plevel)
@@ -130,7 +131,7 @@ def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
             st.levels.append({"max_period": plevel, "max_gap": jmax, "outcome": "empty graph"})
             continue
         model, mmap, graphs = built
-        outcome, plan = _cut_loop(eng.instance, eng.prod, model, mmap, graphs, eng.opt, eng.solver, st, eng.verbose,
+        outcome, plan = cut_loop(eng.instance, eng.prod, model, mmap, graphs, eng.opt, eng.solver, st, eng.verbose,
                                   eng.t_start, eng.time_limit, eng.max_iterations, eng.decode_budget, eng.oracle,
                                   split=eng.formulation == "lazy" and eng.split_multiplicity)
         if eng.write_model and outcome == "optimal" and plan is not None and jmax is not None:
@@ -155,14 +156,14 @@ def _solve_level(eng: _Engine, srch: _Search, plevel: int) -> None:
         break  # a level with a plan: larger clocks at this period bound cannot do better
 
 
-def _offer(srch: _Search, st: Any, plan: Any, outcome: str) -> None:
+def _offer(srch: Search, st: Any, plan: Any, outcome: str) -> None:
     """Offer a level's plan; if it becomes the incumbent, its model's size is the one the result reports."""
     srch.offer(plan, outcome)
     if plan is not None and srch.incumbent is plan:
         st.deciding_model = dict(st.model_stats)
 
 
-def _after_decoy_only(eng: _Engine, srch: _Search, plevel: int) -> int:
+def _after_decoy_only(eng: Engine, srch: Search, plevel: int) -> int:
     """rho's clock bound after the decoy-only model found its best decoy (an incumbent)."""
     best_j = int(srch.incumbent.J_rho) if srch.incumbent is not None else None
     # a plan found at this level (e.g. rho = xi just now) may still lose on P or the
@@ -173,7 +174,7 @@ def _after_decoy_only(eng: _Engine, srch: _Search, plevel: int) -> int:
     return min(eng.gap_cap, plevel, (best_j if fresh else best_j - 1) if best_j is not None else eng.gap_cap)
 
 
-def _level_model(eng: _Engine, plevel: int,
+def _level_model(eng: Engine, plevel: int,
                  jmax: int | None) -> tuple[pyo.ConcreteModel, Any, dict[str, LoopGraph]] | None:
     """The model of one (period level, rho clock bound) with every kept cut re-applied; None if rho has no graph."""
     st, instance, prod = eng.st, eng.instance, eng.prod
@@ -194,9 +195,9 @@ def _level_model(eng: _Engine, plevel: int,
     if eng.rho_layers and "rho" in graphs:
         # much faster on m-fold products; J and P stay exact (docs/formulation.md)
         add_multiplicity_layers(model, "rho", prod)
-    keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
+    keys = {r: {k: e for e, k in enumerate(edge_keys(g))} for r, g in graphs.items()}
     for cut in st.cuts:
-        _apply_cut(model, graphs, keys, cut)
+        apply_cut(model, graphs, keys, cut)
     for run, p_z, z in st.period_cuts:
         if run in graphs and p_z <= plevel:
             add_period_nogood(model, run, z)
@@ -220,7 +221,7 @@ def _level_model(eng: _Engine, plevel: int,
     return model, mmap, graphs
 
 
-def _export(eng: _Engine, model: pyo.ConcreteModel, mmap: Any, plevel: int, jmax: int) -> None:
+def _export(eng: Engine, model: pyo.ConcreteModel, mmap: Any, plevel: int, jmax: int) -> None:
     """Write the master (with every cut added so far) whose optimum is the plan just proven (docs/formulation.md)."""
     from milp_opacity.formulation.export import write_model_file
 

@@ -18,7 +18,7 @@ import pyomo.environ as pyo
 
 from milp_opacity import progress
 from milp_opacity.certify.checker import certify
-from milp_opacity.decode.runs import _decode_run
+from milp_opacity.decode.runs import decode_run
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.formulation.milp_model import (
     add_connectivity_cuts,
@@ -35,8 +35,8 @@ from milp_opacity.product.product import Product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.backends import SolveOutcome, run_solver
-from milp_opacity.solvers.milp_cuts import _apply_cut, _failed_family, _unrealisable_period_vector
-from milp_opacity.solvers.milp_state import _Cut, _edge_keys, _OracleAnswer, _Proposal, _State
+from milp_opacity.solvers.milp_cuts import apply_cut, failed_family, unrealisable_period_vector
+from milp_opacity.solvers.milp_state import Cut, OracleAnswer, Proposal, State, edge_keys
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.synthesizer.word import WordProduct
 from milp_opacity.ts.instance import Instance
@@ -59,10 +59,10 @@ def out_of_time(t_start: float, time_limit: float | None) -> bool:
     return left <= min(RESERVE_SECONDS, RESERVE_SHARE * time_limit)
 
 
-def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any, graphs: dict[str, LoopGraph],
-              opt: Any, solver: str, st: _State, verbose: bool, t_start: float, time_limit: float | None,
+def cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any, graphs: dict[str, LoopGraph],
+              opt: Any, solver: str, st: State, verbose: bool, t_start: float, time_limit: float | None,
               max_iterations: int, decode_budget: int,
-              oracle: Callable[[_Proposal], _OracleAnswer] | None = None,
+              oracle: Callable[[Proposal], OracleAnswer] | None = None,
               split: bool = False) -> tuple[str, Plan | None]:
     """Solve, decode, certify, cut; repeat until a certified plan, infeasibility or a limit.
 
@@ -73,8 +73,8 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
     ``sequence`` oracle may instead find no opaque run on rho's whole support: then that
     support is cut.
     """
-    keys = {r: {k: e for e, k in enumerate(_edge_keys(g))} for r, g in graphs.items()}
-    ekeys = {r: _edge_keys(g) for r, g in graphs.items()}
+    keys = {r: {k: e for e, k in enumerate(edge_keys(g))} for r, g in graphs.items()}
+    ekeys = {r: edge_keys(g) for r, g in graphs.items()}
     while True:
         if st.iterations >= max_iterations:
             return "iterations", None
@@ -115,7 +115,7 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         if cut_now:
             for c in cut_now:
                 st.cuts.append([c])
-                _apply_cut(model, graphs, keys, [c])
+                apply_cut(model, graphs, keys, [c])
             st.log.append(f"  cut {[c.run for c in cut_now]}: no circuit realises the support with period {period}")
             continue
         plan = _certified_or_cut(inst, model, graphs, keys, ekeys, runs, decoded, st, oracle_used, observed, period)
@@ -126,12 +126,12 @@ def _cut_loop(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any
         return ("time_limit" if "time_limit" in out.status else "feasible"), plan
 
 
-def _solve_once(opt: Any, solver: str, model: pyo.ConcreteModel, st: _State, verbose: bool, left: float | None,
+def _solve_once(opt: Any, solver: str, model: pyo.ConcreteModel, st: State, verbose: bool, left: float | None,
                 split: bool) -> SolveOutcome:
     """One solve of the model (per multiplicity when ``split``), counted and logged."""
     st.iterations += 1
     ts = time.perf_counter()
-    out = (_solve_by_multiplicity(opt, solver, model, verbose, left) if split else
+    out = (solve_by_multiplicity(opt, solver, model, verbose, left) if split else
            run_solver(opt, solver, model, verbose=verbose, time_limit=left))
     st.solve_time += time.perf_counter() - ts
     st.mip_nodes += out.nodes or 0
@@ -144,8 +144,8 @@ def _solve_once(opt: Any, solver: str, model: pyo.ConcreteModel, st: _State, ver
 
 
 def _decode_loops(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap: Any, graphs: dict[str, LoopGraph],
-                  ekeys: dict[str, list[Any]], runs: list[str], period: int, st: _State, decode_budget: int,
-                  lazy_decoy: bool) -> tuple[dict[str, tuple[Lasso, str | None] | None], list[_Cut], bool]:
+                  ekeys: dict[str, list[Any]], runs: list[str], period: int, st: State, decode_budget: int,
+                  lazy_decoy: bool) -> tuple[dict[str, tuple[Lasso, str | None] | None], list[Cut], bool]:
     """Decode each run's loop; a support no ordering realises becomes a cut (TS period vector first).
 
     Returns the decoded runs, the support cuts to add and whether a TS period vector was cut
@@ -153,7 +153,7 @@ def _decode_loops(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap:
     the oracle.
     """
     decoded: dict[str, tuple[Lasso, str | None] | None] = {}
-    cut_now: list[_Cut] = []
+    cut_now: list[Cut] = []
     cut_ts = False
     for run in runs:
         if run == "xi" and lazy_decoy and cut_now:
@@ -161,16 +161,16 @@ def _decode_loops(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap:
         g = graphs[run]
         counts, mult = loop_solution(model, run, g)
         entry, shown = prefix_solution(model, run)
-        lasso, gamma, exhausted, steps = _decode_run(inst, prod, g, counts, mult, period, mmap.prefixes.walk(entry, shown),
+        lasso, gamma, exhausted, steps = decode_run(inst, prod, g, counts, mult, period, mmap.prefixes.walk(entry, shown),
                                                      run, model, decode_budget)
         st.decode_steps += steps
         if lasso is None and run == "xi" and lazy_decoy:
             break  # the oracle looks for any decoy with this (E, P)
-        z = _unrealisable_period_vector(inst, model, run, period, decode_budget, st) if lasso is None else None
+        z = unrealisable_period_vector(inst, model, run, period, decode_budget, st) if lasso is None else None
         local = False
         if z is None and lasso is None and run == "xi" and isinstance(prod, WordProduct):
             # valid everywhere, yet no ordering reads this word product's loop word: cut here only
-            z = _unrealisable_period_vector(inst, model, run, period, decode_budget, st, prod.loop_class)
+            z = unrealisable_period_vector(inst, model, run, period, decode_budget, st, prod.loop_class)
             local = z is not None
         if z is not None:
             add_period_nogood(model, run, z)
@@ -184,19 +184,19 @@ def _decode_loops(inst: Instance, prod: Product, model: pyo.ConcreteModel, mmap:
         if lasso is None:
             if exhausted:
                 st.undecided += 1
-                cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in counts.items()}, mult))
+                cut_now.append(Cut(run, {ekeys[run][e]: c for e, c in counts.items()}, mult))
             else:
-                for cc, mm in _failed_family(inst, prod, g, counts, mult, period, run,
+                for cc, mm in failed_family(inst, prod, g, counts, mult, period, run,
                                              mmap.bounds.max_multiplicity, decode_budget, st):
-                    cut_now.append(_Cut(run, {ekeys[run][e]: c for e, c in cc.items()}, mm))
+                    cut_now.append(Cut(run, {ekeys[run][e]: c for e, c in cc.items()}, mm))
         decoded[run] = None if lasso is None else (lasso, gamma)
     return decoded, cut_now, cut_ts
 
 
 def _proposal(model: pyo.ConcreteModel, graphs: dict[str, LoopGraph],
-              decoded: dict[str, tuple[Lasso, str | None] | None], observed: frozenset[str], period: int) -> _Proposal:
+              decoded: dict[str, tuple[Lasso, str | None] | None], observed: frozenset[str], period: int) -> Proposal:
     """What the oracle is asked: the model's (E, P) and, when the model has one, rho's decoded run and support."""
-    prop = _Proposal(observed, period, int(model.period.ub))
+    prop = Proposal(observed, period, int(model.period.ub))
     got = decoded.get("rho")
     if got is not None:
         prop.rho, prop.graph = got[0], graphs["rho"]
@@ -206,7 +206,7 @@ def _proposal(model: pyo.ConcreteModel, graphs: dict[str, LoopGraph],
 
 
 def _cut_refuted(inst: Instance, model: pyo.ConcreteModel, graphs: dict[str, LoopGraph], keys: dict[str, dict[Any, int]],
-                 ekeys: dict[str, list[Any]], st: _State, ans: _OracleAnswer, observed: frozenset[str],
+                 ekeys: dict[str, list[Any]], st: State, ans: OracleAnswer, observed: frozenset[str],
                  period: int) -> None:
     """The oracle's "none" / "no_support": the cut it proves (kept in ``st`` for later models)."""
     if ans.outcome == "none":
@@ -229,19 +229,19 @@ def _cut_refuted(inst: Instance, model: pyo.ConcreteModel, graphs: dict[str, Loo
 
 
 def _cut_support(model: pyo.ConcreteModel, graphs: dict[str, LoopGraph], keys: dict[str, dict[Any, int]],
-                 ekeys: dict[str, list[Any]], st: _State, undecided: bool) -> None:
+                 ekeys: dict[str, list[Any]], st: State, undecided: bool) -> None:
     """No run of rho's loop support has a decoy (sequence oracle): cut that support, in this and later models."""
     counts, mult = loop_solution(model, "rho", graphs["rho"])
-    cut = _Cut("rho", {ekeys["rho"][e]: c for e, c in counts.items()}, mult)
+    cut = Cut("rho", {ekeys["rho"][e]: c for e, c in counts.items()}, mult)
     st.cuts.append([cut])
-    _apply_cut(model, graphs, keys, [cut])
+    apply_cut(model, graphs, keys, [cut])
     if undecided:
         st.undecided += 1
     st.log.append("  cut rho's support: no ordering of it, from any prefix, has a decoy with its word"
                   + (" (undecided: the orderings were not all enumerated)" if undecided else ""))
 
 
-def _cut_no_decoy(model: pyo.ConcreteModel, st: _State, ans: _OracleAnswer, observed: frozenset[str],
+def _cut_no_decoy(model: pyo.ConcreteModel, st: State, ans: OracleAnswer, observed: frozenset[str],
                   period: int) -> None:
     """The oracle found no decoy: cut its ``(E, P)`` range (every ``E`` with ``any_observation``)."""
     hi = ans.upto if ans.upto is not None else period
@@ -256,7 +256,7 @@ def _cut_no_decoy(model: pyo.ConcreteModel, st: _State, ans: _OracleAnswer, obse
 
 def _certified_or_cut(inst: Instance, model: pyo.ConcreteModel, graphs: dict[str, LoopGraph],
                       keys: dict[str, dict[Any, int]], ekeys: dict[str, list[Any]], runs: list[str],
-                      decoded: dict[str, tuple[Lasso, str | None] | None], st: _State, oracle_used: bool,
+                      decoded: dict[str, tuple[Lasso, str | None] | None], st: State, oracle_used: bool,
                       observed: frozenset[str], period: int) -> Plan | None:
     """The decoded plan if it certifies; otherwise it is cut (never returned) and None."""
     xi, gamma = decoded["xi"]  # type: ignore[misc]
@@ -276,14 +276,14 @@ def _certified_or_cut(inst: Instance, model: pyo.ConcreteModel, graphs: dict[str
     joint = []
     for run in runs:
         counts, mult = loop_solution(model, run, graphs[run])
-        joint.append(_Cut(run, {ekeys[run][e]: c for e, c in counts.items()}, mult))
+        joint.append(Cut(run, {ekeys[run][e]: c for e, c in counts.items()}, mult))
     st.cuts.append(joint)
-    _apply_cut(model, graphs, keys, joint)
+    apply_cut(model, graphs, keys, joint)
     st.log.append(f"  certificate failed ({cert.failed_conditions}): joint cut, re-solve")
     return None
 
 
-def _solve_by_multiplicity(opt: Any, solver: str, model: pyo.ConcreteModel, verbose: bool,
+def solve_by_multiplicity(opt: Any, solver: str, model: pyo.ConcreteModel, verbose: bool,
                            time_limit: float | None) -> SolveOutcome:
     """Solve once per choice of the loops' multiplicities ``m`` (fixed), keep the best.
 

@@ -1,7 +1,7 @@
 """The decoy oracle of the lazy formulation: is there a decoy with this ``(E, P)``?
 
 Exact and cached; cheap answers first (path floor, relaxed model, single-visit
-witness: :func:`_decoy_quick`), then the exact clock model (:func:`_decoy_exact`)
+witness: :func:`_decoy_quick`), then the exact clock model (:func:`decoy_exact`)
 with ``E`` free, then fixed (docs/formulation.md, "lazy").
 """
 
@@ -32,17 +32,17 @@ from milp_opacity.solvers.decoy_search import (
     least_admissible,
     single_visit_decoy,
 )
-from milp_opacity.solvers.milp_cuts import _admissible
-from milp_opacity.solvers.milp_loop import _cut_loop, _solve_by_multiplicity
-from milp_opacity.solvers.milp_state import _OracleAnswer, _State
+from milp_opacity.solvers.milp_cuts import admissible_periods
+from milp_opacity.solvers.milp_loop import cut_loop, solve_by_multiplicity
+from milp_opacity.solvers.milp_state import OracleAnswer, State
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
 
 
-def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
-                  observed: frozenset[str], period: int, top: int, opt: Any, solver: str, st: _State, verbose: bool,
-                  t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> _OracleAnswer:
+def decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
+                  observed: frozenset[str], period: int, top: int, opt: Any, solver: str, st: State, verbose: bool,
+                  t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int) -> OracleAnswer:
     """Is there a decoy xi with ``E(xi) = observed`` and ``P(xi) = period``?  Exact, cached.
 
     A "none" may cover a whole interval ``period ≤ P ≤ upto`` (``upto ≤ top``, the
@@ -58,22 +58,22 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     key = (observed, period)
     if key in st.decoys:
         hit = st.decoys[key]
-        return _OracleAnswer("none") if hit is None else _OracleAnswer("found", hit[0], hit[1])
+        return OracleAnswer("none") if hit is None else OracleAnswer("found", hit[0], hit[1])
     for e, lo, hi in st.ep_cuts:
         if e in (observed, None) and lo <= period <= hi:
-            return _OracleAnswer("none", upto=hi, any_observation=e is None)
+            return OracleAnswer("none", upto=hi, any_observation=e is None)
     if time_limit is not None and time.perf_counter() - t_start >= time_limit:
-        return _OracleAnswer("time_limit")  # no model is built after the deadline
+        return OracleAnswer("time_limit")  # no model is built after the deadline
     t0 = time.perf_counter()
     st.oracle_calls += 1
-    sub, known = _oracle_state(st)
+    sub, known = oracle_state(st)
     try:
-        admissible: int | None = _admissible(inst, prod, xi_graph, bounds_base["max_multiplicity"], observed, top, st)
+        admissible: int | None = admissible_periods(inst, prod, xi_graph, bounds_base["max_multiplicity"], observed, top, st)
     except BitsetTooLarge as exc:
         admissible = None
         sub.log.append(f"path floor skipped: {exc}")
     except TimeLimitReached:
-        return _OracleAnswer("time_limit")
+        return OracleAnswer("time_limit")
     answer = _decoy_quick(inst, prod, xi_graph, bounds_base, observed, period, top, admissible, opt, solver, sub,
                           verbose, t_start, time_limit)
     st.log.append(f"  decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): quick checks say "
@@ -81,7 +81,7 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     if answer is None:
         # first without fixing E: the least decoy period >= `period` over every observation
         # refutes the interval below it for all E at once (decoys are rare where this step is reached)
-        answer = _decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, None, period, top, opt, solver, sub,
+        answer = decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, None, period, top, opt, solver, sub,
                               verbose, t_start, time_limit, max_iterations, decode_budget)
         if answer.outcome == "found":
             assert answer.decoy is not None and answer.gamma is not None
@@ -89,22 +89,22 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
             at = period if answer.upto is None else answer.upto + 1
             st.decoys[(seen, at)] = (answer.decoy, answer.gamma)
             if at > period:
-                answer = _OracleAnswer("none", upto=at - 1, any_observation=True)
+                answer = OracleAnswer("none", upto=at - 1, any_observation=True)
             elif seen == observed:
-                answer = _OracleAnswer("found", answer.decoy, answer.gamma)
+                answer = OracleAnswer("found", answer.decoy, answer.gamma)
             else:
                 answer = None  # a decoy at this period, but with another E: ask for this E
         elif answer.outcome == "none":
-            answer = _OracleAnswer("none", upto=answer.upto, any_observation=True)
+            answer = OracleAnswer("none", upto=answer.upto, any_observation=True)
     if answer is None:
-        answer = _decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub,
+        answer = decoy_exact(inst, prod, ts_prod, xi_graph, bounds_base, observed, period, top, opt, solver, sub,
                               verbose, t_start, time_limit, max_iterations, decode_budget)
         if answer.outcome == "found" and answer.upto is not None:
             # the least decoy period above `period`: a decoy for (E, upto + 1), none below it
             assert answer.decoy is not None and answer.gamma is not None
             st.decoys[(observed, answer.upto + 1)] = (answer.decoy, answer.gamma)
-            answer = _OracleAnswer("none", upto=answer.upto)
-    _merge_sub(st, sub, known, t0, f"decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): "
+            answer = OracleAnswer("none", upto=answer.upto)
+    merge_sub(st, sub, known, t0, f"decoy oracle (E = {{{', '.join(sorted(observed))}}}, P = {period}): "
                f"{answer.outcome}" + (f" up to P = {answer.upto}" if answer.upto is not None else ""))
     if answer.outcome == "found":
         assert answer.decoy is not None and answer.gamma is not None
@@ -114,13 +114,13 @@ def _decoy_oracle(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loo
     return answer
 
 
-def _oracle_state(st: _State) -> tuple[_State, int]:
+def oracle_state(st: State) -> tuple[State, int]:
     """A fresh state for one oracle call, seeded with the decoy's TS period-vector cuts (valid everywhere)."""
-    sub = _State(period_cuts=[c for c in st.period_cuts if c[0] == "xi"])
+    sub = State(period_cuts=[c for c in st.period_cuts if c[0] == "xi"])
     return sub, len(sub.period_cuts)
 
 
-def _merge_sub(st: _State, sub: _State, known: int, t0: float, what: str) -> None:
+def merge_sub(st: State, sub: State, known: int, t0: float, what: str) -> None:
     """Fold one oracle call's counters, new period cuts and log into the solve's state."""
     st.iterations += sub.iterations
     st.period_cuts.extend(sub.period_cuts[known:])
@@ -136,7 +136,7 @@ def _merge_sub(st: _State, sub: _State, known: int, t0: float, what: str) -> Non
     st.log.extend("    " + line for line in sub.log)
 
 
-def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds_base: dict[str, Any],
+def fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGraph], bounds_base: dict[str, Any],
                        observed: frozenset[str] | None, period: int,
                        upto: int | None = None) -> tuple[pyo.ConcreteModel, Any]:
     """The decoy-only model with ``E`` fixed (free if ``observed`` is None) and ``P = period``
@@ -159,7 +159,7 @@ def _fixed_decoy_model(inst: Instance, prod: Product, graphs: dict[str, LoopGrap
 
 def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
                  observed: frozenset[str] | None, period: int, top: int, admissible: int | None, opt: Any, solver: str,
-                 sub: _State, verbose: bool, t_start: float, time_limit: float | None) -> _OracleAnswer | None:
+                 sub: State, verbose: bool, t_start: float, time_limit: float | None) -> OracleAnswer | None:
     """Cheap answers first: no clocks at all.
 
     1. Path floor (``admissible``: :func:`admissible_decoy_periods` up to ``top``): the
@@ -176,44 +176,44 @@ def _decoy_quick(inst: Instance, prod: Product, xi_graph: LoopGraph, bounds_base
     floor = period if admissible is None else least_admissible(admissible, period, top)
     if floor is None:
         sub.log.append(f"path floor: no closed walk for a decoy with {period} ≤ P ≤ {top}")
-        return _OracleAnswer("none", upto=top)
+        return OracleAnswer("none", upto=top)
     if floor > period:
         sub.log.append(f"path floor: no closed walk for a decoy with {period} ≤ P < {floor}")
-        return _OracleAnswer("none", upto=floor - 1)
+        return OracleAnswer("none", upto=floor - 1)
     tb = time.perf_counter()
-    model, _ = _fixed_decoy_model(inst, prod, {"xi": xi_graph}, bounds_base, observed, period, upto=top)
+    model, _ = fixed_decoy_model(inst, prod, {"xi": xi_graph}, bounds_base, observed, period, upto=top)
     sub.build_time += time.perf_counter() - tb
     left = None if time_limit is None else time_limit - (time.perf_counter() - t_start)
     ts = time.perf_counter()
-    out = _solve_by_multiplicity(opt, solver, model, verbose, left)
+    out = solve_by_multiplicity(opt, solver, model, verbose, left)
     sub.solve_time += time.perf_counter() - ts
     sub.iterations += 1
     if out.status == "infeasible":
         sub.log.append(f"relaxed decoy (no ratio): none with {period} ≤ P ≤ {top}")
-        return _OracleAnswer("none", upto=top)
+        return OracleAnswer("none", upto=top)
     if out.status != "optimal":
-        return _OracleAnswer("time_limit" if "time_limit" in out.status else "error")
+        return OracleAnswer("time_limit" if "time_limit" in out.status else "error")
     least = int(round(pyo.value(model.period)))
     sub.log.append(f"relaxed decoy (no ratio): least period ≥ {period} is {least}")
     if least > period:
-        return _OracleAnswer("none", upto=least - 1)
+        return OracleAnswer("none", upto=least - 1)
     try:
         found = single_visit_decoy(prod, xi_graph, observed, period, decoys)
     except BitsetTooLarge as exc:
         found = None
         sub.log.append(f"single-visit decoy skipped: {exc}")
     except TimeLimitReached:
-        return _OracleAnswer("time_limit")
+        return OracleAnswer("time_limit")
     sub.log.append(f"single-visit decoy (k = 1, m = 1): {'found' if found else 'none'}")
     if found is not None:
-        return _OracleAnswer("found", found[0], found[1])
+        return OracleAnswer("found", found[0], found[1])
     return None
 
 
-def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
-                 observed: frozenset[str] | None, period: int, top: int, opt: Any, solver: str, sub: _State, verbose: bool,
+def decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: LoopGraph, bounds_base: dict[str, Any],
+                 observed: frozenset[str] | None, period: int, top: int, opt: Any, solver: str, sub: State, verbose: bool,
                  t_start: float, time_limit: float | None, max_iterations: int, decode_budget: int,
-                 extra: Callable[[pyo.ConcreteModel], None] | None = None) -> _OracleAnswer:
+                 extra: Callable[[pyo.ConcreteModel], None] | None = None) -> OracleAnswer:
     """The exact decoy model: condition (5) on clock copies of one period, ``period ≤ P ≤ top``, least P.
 
     The clock bound is ``top`` (a decoy's gaps never exceed its period), so nothing is lost;
@@ -224,16 +224,16 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
     ``extra`` adds constraints (e.g. the sequence oracle's letter counts).
     """
     if time_limit is not None and time.perf_counter() - t_start >= time_limit:
-        return _OracleAnswer("time_limit")  # the clock model is the largest: not built after the deadline
+        return OracleAnswer("time_limit")  # the clock model is the largest: not built after the deadline
     if top > MAX_BITS:  # one binary per gap value 1..top: weights of 10^7 and more exhausted memory here
         sub.log.append(f"exact decoy model not built: its clock would need {top} gap values, above the cap "
                        f"{MAX_BITS} (divide every weight by a common factor)")
-        return _OracleAnswer("error")
+        return OracleAnswer("error")
     tb = time.perf_counter()
     graphs: dict[str, LoopGraph] = {"xi": xi_graph, "xi_pi": lifted_loop_graph(ts_prod, top)}
     for gam in inst.decoys:  # type: ignore[union-attr]
         graphs[f"xi_gamma:{gam}"] = lifted_loop_graph(ts_prod, top, ap=gam)
-    model, mmap = _fixed_decoy_model(inst, prod, graphs, bounds_base, observed, period,
+    model, mmap = fixed_decoy_model(inst, prod, graphs, bounds_base, observed, period,
                                      upto=top if top > period else None)
     if extra is not None:
         extra(model)
@@ -242,7 +242,7 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
             add_period_nogood(model, run, z)
     sub.build_time += time.perf_counter() - tb
     with progress.quiet():  # a sub-problem's iterations are not the engine's (they would reset its counters)
-        outcome, plan = _cut_loop(inst, prod, model, mmap, graphs, opt, solver, sub, verbose, t_start, time_limit,
+        outcome, plan = cut_loop(inst, prod, model, mmap, graphs, opt, solver, sub, verbose, t_start, time_limit,
                                   max_iterations, decode_budget, split=True)
     if plan is not None and outcome != "optimal" and plan.period != period:
         outcome, plan = "time_limit", None  # a decoy, but not proven least: nothing below it is refuted
@@ -251,28 +251,28 @@ def _decoy_exact(inst: Instance, prod: Product, ts_prod: Product, xi_graph: Loop
                    + (f", least decoy period {plan.period}" if plan is not None else ""))
     if plan is not None:
         assert plan.xi is not None and plan.gamma is not None
-        return _OracleAnswer("found", plan.xi, plan.gamma, upto=None if plan.period == period else plan.period - 1)
+        return OracleAnswer("found", plan.xi, plan.gamma, upto=None if plan.period == period else plan.period - 1)
     if outcome == "infeasible":
-        return _OracleAnswer("none", upto=top)
-    return _OracleAnswer(outcome)
+        return OracleAnswer("none", upto=top)
+    return OracleAnswer(outcome)
 
 
-def decoy_at_period(inst: Instance, xp: Product, ts_prod: Product, period: int, opt: Any, solver: str, sub: _State, *,
+def decoy_at_period(inst: Instance, xp: Product, ts_prod: Product, period: int, opt: Any, solver: str, sub: State, *,
                     connectivity: str, verbose: bool, t_start: float, time_limit: float | None, max_iterations: int,
-                    decode_budget: int, graph: LoopGraph | None = None) -> _OracleAnswer:
+                    decode_budget: int, graph: LoopGraph | None = None) -> OracleAnswer:
     """A decoy with period exactly ``period`` on ``xp`` (a word product: every loop of it shows one word), any
     observation: the quick checks, then the exact clock model.  One place for the sequence oracle's question and
     the relaxation's "does the set optimum's rho show a decoy's word" (``solvers/sequence_floor.py``).
     ``graph``: ``xp``'s plain loop graph, if the caller has it already."""
     graph = plain_loop_graph(xp) if graph is None else graph
     if graph.num_nodes == 0:
-        return _OracleAnswer("none")
+        return OracleAnswer("none")
     decoys = list(inst.decoys)  # type: ignore[arg-type]
     bb = {"max_multiplicity": max(1, xp.automaton.num_states), "connectivity": connectivity}
     admissible = admissible_decoy_periods(xp, graph, None, period, decoys, bb["max_multiplicity"])
     ans = _decoy_quick(inst, xp, graph, bb, None, period, period, admissible, opt, solver, sub, verbose, t_start,
                        time_limit)
     if ans is None:
-        ans = _decoy_exact(inst, xp, ts_prod, graph, bb, None, period, period, opt, solver, sub, verbose, t_start,
+        ans = decoy_exact(inst, xp, ts_prod, graph, bb, None, period, period, opt, solver, sub, verbose, t_start,
                            time_limit, max_iterations, decode_budget)
     return ans

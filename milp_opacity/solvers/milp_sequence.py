@@ -36,22 +36,22 @@ from typing import Any
 import pyomo.environ as pyo
 
 from milp_opacity.decode.prefix import accepting_positions, cheapest_prefix_for_word
-from milp_opacity.decode.runs import _all_circuits, _harmonic_decoy, _period_orderings
+from milp_opacity.decode.runs import all_circuits, harmonic_decoy, period_orderings
 from milp_opacity.formulation.lifted import LoopGraph, plain_loop_graph
 from milp_opacity.formulation.milp_model import letter_counts
 from milp_opacity.product.product import Product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_word, surveillance_cost
 from milp_opacity.solvers.decoy_search import single_visit_decoy
-from milp_opacity.solvers.milp_loop import _solve_by_multiplicity
+from milp_opacity.solvers.milp_loop import solve_by_multiplicity
 from milp_opacity.solvers.milp_oracle import (
-    _decoy_exact,
-    _fixed_decoy_model,
-    _merge_sub,
-    _oracle_state,
     decoy_at_period,
+    decoy_exact,
+    fixed_decoy_model,
+    merge_sub,
+    oracle_state,
 )
-from milp_opacity.solvers.milp_state import _OracleAnswer, _Proposal, _State
+from milp_opacity.solvers.milp_state import OracleAnswer, Proposal, State
 from milp_opacity.synthesizer.observer import Observer
 from milp_opacity.synthesizer.word import (
     FreeTracker,
@@ -70,8 +70,8 @@ _Class = tuple[dict[int, set[int]], list[list[str]]]  # entries (product state -
 
 
 @dataclass
-class _SequenceOracle:
-    """Answers :class:`_Proposal` s of rho's master under the ``sequence`` model (steps in the module docstring)."""
+class SequenceOracle:
+    """Answers :class:`Proposal` s of rho's master under the ``sequence`` model (steps in the module docstring)."""
 
     inst: Instance
     prod: Product  # rho's product T × B(φ ∧ GF π), the master's
@@ -80,13 +80,13 @@ class _SequenceOracle:
     bounds_kw: dict[str, Any]  # max_multiplicity, connectivity
     opt: Any
     solver: str
-    st: _State
+    st: State
     verbose: bool
     t_start: float
     time_limit: float | None
     max_iterations: int
     decode_budget: int
-    set_oracle: Callable[[frozenset[str], int, int], _OracleAnswer]
+    set_oracle: Callable[[frozenset[str], int, int], OracleAnswer]
     stats: dict[str, Any] = field(default_factory=lambda: {
         "calls": 0, "rho_is_decoy": 0, "set_found_word": 0, "word_witness": 0, "support_checks": 0,
         "orderings": 0, "classes": 0, "class_cache_hits": 0, "count_cuts": 0, "count_cache_hits": 0,
@@ -106,16 +106,16 @@ class _SequenceOracle:
             self._observer = Observer(self.prod)
         return self._observer
 
-    def __call__(self, prop: _Proposal) -> _OracleAnswer:
+    def __call__(self, prop: Proposal) -> OracleAnswer:
         inst = self.inst
         assert prop.rho is not None
         self.stats["calls"] += 1
         word = observed_word(inst, prop.rho)
-        gamma = _harmonic_decoy(inst, list(prop.rho.loop), list(inst.decoys))  # type: ignore[arg-type]
+        gamma = harmonic_decoy(inst, list(prop.rho.loop), list(inst.decoys))  # type: ignore[arg-type]
         if gamma is not None:
             self.stats["rho_is_decoy"] += 1
             self.st.log.append(f"  sequence oracle: rho is its own decoy (gamma = {gamma})")
-            return _OracleAnswer("found", prop.rho, gamma)
+            return OracleAnswer("found", prop.rho, gamma)
         ans = self.set_oracle(prop.observed, prop.period, prop.top)
         if ans.outcome != "found":
             return ans  # "none": no decoy with this (E, P), so none with any word of that E
@@ -124,7 +124,7 @@ class _SequenceOracle:
             self.stats["set_found_word"] += 1
             return ans
         if self._out_of_time():
-            return _OracleAnswer("time_limit")
+            return OracleAnswer("time_limit")
         xw = plan_word_product(inst, word)
         self._note(xw)
         graph = plain_loop_graph(xw)
@@ -132,7 +132,7 @@ class _SequenceOracle:
         if found is not None:
             self.stats["word_witness"] += 1
             self.st.log.append(f"  sequence oracle: single-visit decoy with rho's word {word}")
-            return _OracleAnswer("found", found[0], found[1])
+            return OracleAnswer("found", found[0], found[1])
         return self._support(prop)
 
     def _out_of_time(self) -> bool:
@@ -159,7 +159,7 @@ class _SequenceOracle:
             for v in entries_of(i, loop):
                 entries.setdefault(v, set()).add(phase)
 
-    def _support(self, prop: _Proposal) -> _OracleAnswer:
+    def _support(self, prop: Proposal) -> OracleAnswer:
         """Step 4: does a run of rho's support — or better, of its TS period vector — have a decoy with its word?
 
         First every ordering of rho's TS period vector ``z`` (TS loops of period ``P``), entered at
@@ -181,10 +181,10 @@ class _SequenceOracle:
         hi = self._counts_refuted(base, prop.period, prop.top)
         if hi is not None:
             self.stats["count_cuts"] += 1
-            return _OracleAnswer("no_support", letter_counts=base, upto=hi)
+            return OracleAnswer("no_support", letter_counts=base, upto=hi)
         # the model's J_rho, not rho's own J (the model may overstate it, e.g. to escape a cut)
         j = max(int(surveillance_cost(inst, prop.rho, inst.optimize)), prop.max_gap or 0)
-        loops, exhausted, steps = _period_orderings(inst, z, prop.period, self.decode_budget)
+        loops, exhausted, steps = period_orderings(inst, z, prop.period, self.decode_budget)
         self.st.decode_steps += steps
         self.stats["orderings"] += len(loops)
         if not exhausted:
@@ -196,7 +196,7 @@ class _SequenceOracle:
                 classes: dict[tuple[Letter, ...], _Class] = {}
                 for loop in by_gap[gap]:
                     if self._out_of_time():  # orderings of long loops are many: pure Python, no backend limit
-                        return _OracleAnswer("time_limit")
+                        return OracleAnswer("time_limit")
                     self._add_ordering(classes, loop, self._entries)
                 ans, unsure = self._check_classes(classes, prop.period)
                 undecided = undecided or unsure
@@ -204,22 +204,22 @@ class _SequenceOracle:
                     return ans  # a run with J ≤ the model's J_rho, its lower bound: as good as rho
                 if ans.outcome == "found" and not undecided:
                     self.stats["support_cut"] += 1
-                    return _OracleAnswer("no_support", period_vector=z, max_gap=gap - 1)
+                    return OracleAnswer("no_support", period_vector=z, max_gap=gap - 1)
                 if ans.outcome not in ("none", "found"):
                     return ans
                 if undecided:
                     break
             if not undecided:
                 self.stats["support_cut"] += 1
-                return _OracleAnswer("no_support", period_vector=z)
-        circuits, exhausted, steps = _all_circuits(inst, prod, g, prop.counts, prop.mult, prop.period,
+                return OracleAnswer("no_support", period_vector=z)
+        circuits, exhausted, steps = all_circuits(inst, prod, g, prop.counts, prop.mult, prop.period,
                                                    self.decode_budget)
         self.st.decode_steps += steps
         self.stats["orderings"] += len(circuits)
         classes = {}
         for c in circuits:
             if self._out_of_time():
-                return _OracleAnswer("time_limit")
+                return OracleAnswer("time_limit")
             self._add_ordering(classes, [prod.ts_state(g.node_product(i)) for i in c],
                                lambda i, _, c=c: [g.node_product(c[i])])
         ans, undecided = self._check_classes(classes, prop.period)
@@ -227,7 +227,7 @@ class _SequenceOracle:
             return ans
         undecided = undecided or exhausted
         self.stats["support_undecided" if undecided else "support_cut"] += 1
-        return _OracleAnswer("no_support", undecided=undecided)
+        return OracleAnswer("no_support", undecided=undecided)
 
     def _entries(self, i: int, loop: list[str]) -> list[int]:
         """rho's product states at position ``i`` of a TS loop from which the automaton accepts the loop."""
@@ -236,7 +236,7 @@ class _SequenceOracle:
             self._accepts[key] = accepting_positions(self.prod, loop)
         return self._accepts[key][i]
 
-    def _check_classes(self, classes: dict[tuple[Letter, ...], _Class], period: int) -> tuple[_OracleAnswer, bool]:
+    def _check_classes(self, classes: dict[tuple[Letter, ...], _Class], period: int) -> tuple[OracleAnswer, bool]:
         """Per class of loop words: the class-level check (cached), then the word product with rho's prefixes.
 
         Returns the first decoy found (with the run it serves), or "none" (and whether a decoy
@@ -256,13 +256,13 @@ class _SequenceOracle:
                 rho = _serving_run(self.prod, loops, ans.decoy)
                 if rho is not None:
                     self.stats["support_found"] += 1
-                    return _OracleAnswer("found", ans.decoy, ans.gamma, rho=rho), False
+                    return OracleAnswer("found", ans.decoy, ans.gamma, rho=rho), False
                 # cannot happen if the word product is right; never cut on it as if proven
                 self.st.log.append("  sequence oracle: a decoy of the class serves no run of the support (bug?)")
                 undecided = True
             elif ans.outcome != "none":
                 return ans, undecided
-        return _OracleAnswer("none"), undecided
+        return OracleAnswer("none"), undecided
 
     def _counts_refuted(self, base: dict[Letter, int], period: int, top: int) -> int | None:
         """``hi`` if no decoy with a period in ``[period, hi]`` has letter counts per period that are a
@@ -286,7 +286,7 @@ class _SequenceOracle:
             self.stats["count_cache_hits"] += 1
             return None
         t0 = time.perf_counter()
-        sub, seen = _oracle_state(self.st)
+        sub, seen = oracle_state(self.st)
         inst = self.inst
 
         def proportional(model: Any) -> None:
@@ -298,9 +298,9 @@ class _SequenceOracle:
             for i, o in enumerate(keys):
                 model.counts_proportional.add(var[i] == model.count_multiple * base.get(o, 0))
 
-        relaxed, _ = _fixed_decoy_model(inst, self.prod, {"xi": self.xi_graph}, self.bounds_kw, None, period, upto=top)
+        relaxed, _ = fixed_decoy_model(inst, self.prod, {"xi": self.xi_graph}, self.bounds_kw, None, period, upto=top)
         proportional(relaxed)
-        out = _solve_by_multiplicity(self.opt, self.solver, relaxed, self.verbose, self._left())
+        out = solve_by_multiplicity(self.opt, self.solver, relaxed, self.verbose, self._left())
         sub.iterations += 1
         hi: int | None = None
         if out.status == "infeasible":
@@ -309,7 +309,7 @@ class _SequenceOracle:
             hi, how = int(round(pyo.value(relaxed.period))) - 1, "relaxed model (no ratio): least period above"
         else:
             # at this period only: over [period, top] the clock copies grow with top (measured: 40 s vs < 1 s)
-            ans = _decoy_exact(inst, self.prod, self.ts_prod, self.xi_graph, self.bounds_kw, None, period, period,
+            ans = decoy_exact(inst, self.prod, self.ts_prod, self.xi_graph, self.bounds_kw, None, period, period,
                                self.opt, self.solver, sub, self.verbose, self.t_start, self.time_limit,
                                self.max_iterations, self.decode_budget, extra=proportional)
             how = f"exact model: {ans.outcome}"
@@ -320,7 +320,7 @@ class _SequenceOracle:
         if hi is not None:
             known[0].append((period, hi))
         shown = ", ".join(f"{_show(o)}×{c}" for o, c in sorted(base.items(), key=lambda kv: sorted(kv[0]))) or "none"
-        _merge_sub(self.st, sub, seen, t0, f"sequence oracle (letter counts ∝ {shown}, {period} ≤ P ≤ {top}): "
+        merge_sub(self.st, sub, seen, t0, f"sequence oracle (letter counts ∝ {shown}, {period} ≤ P ≤ {top}): "
                    + (f"none up to P = {hi}" if hi is not None else "a decoy (or not known)") + f" [{how}]")
         return hi
 
@@ -341,15 +341,15 @@ class _SequenceOracle:
             self.stats["class_cache_hits"] += 1
         return got
 
-    def _decoy_on(self, xp: WordProduct, period: int, what: str) -> _OracleAnswer:
+    def _decoy_on(self, xp: WordProduct, period: int, what: str) -> OracleAnswer:
         """The set oracle's quick checks and exact clock model, on a word product, at one period."""
         t0 = time.perf_counter()
-        sub, known = _oracle_state(self.st)
+        sub, known = oracle_state(self.st)
         ans = decoy_at_period(self.inst, xp, self.ts_prod, period, self.opt, self.solver, sub,
                               connectivity=self.bounds_kw["connectivity"], verbose=self.verbose, t_start=self.t_start,
                               time_limit=self.time_limit, max_iterations=self.max_iterations,
                               decode_budget=self.decode_budget)
-        _merge_sub(self.st, sub, known, t0, f"sequence oracle ({what}, P = {period}, word product "
+        merge_sub(self.st, sub, known, t0, f"sequence oracle ({what}, P = {period}, word product "
                    f"{xp.num_states} states): {ans.outcome}")
         return ans
 

@@ -15,15 +15,15 @@ from milp_opacity.runs.lasso import Lasso
 
 
 @dataclass
-class _Cut:
+class Cut:
     run: str
     counts: dict[tuple[Any, Any], int]  # edge key (node key, node key) -> count
     mult: int
 
 
 @dataclass
-class _State:
-    cuts: list[list[_Cut]] = field(default_factory=list)
+class State:
+    cuts: list[list[Cut]] = field(default_factory=list)
     undecided: int = 0  # cuts made when a circuit search ran out of budget (proof lost)
     iterations: int = 0
     decode_steps: int = 0
@@ -56,7 +56,7 @@ class _State:
 
 
 @dataclass
-class _OracleAnswer:
+class OracleAnswer:
     """What the decoy oracle says about one ``(E, P)``: a decoy, none, or why it could not tell.
 
     The ``sequence`` oracle may also answer "no_support": no run of rho's loop support (any
@@ -79,7 +79,7 @@ class _OracleAnswer:
 
 
 @dataclass
-class _Proposal:
+class Proposal:
     """What the master proposes to the oracle: its ``(E, P)``, the period bound, and rho as decoded."""
 
     observed: frozenset[str]
@@ -92,5 +92,8 @@ class _Proposal:
     max_gap: int | None = None  # the model's J_rho (≥ rho's own J: the model may overstate it)
 
 
-def _edge_keys(g: LoopGraph) -> list[tuple[Any, Any]]:
+def edge_keys(g: LoopGraph) -> list[tuple[Any, Any]]:
     return [(g.nodes[a], g.nodes[b]) for a, b in g.edges]
+
+
+_State = State  # (the old name: solvers/milp_report.py imports it)

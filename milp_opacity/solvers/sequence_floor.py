@@ -35,7 +35,7 @@ from typing import Any
 
 from milp_opacity import limits, progress
 from milp_opacity.certify.checker import certify
-from milp_opacity.decode.runs import _harmonic_decoy
+from milp_opacity.decode.runs import harmonic_decoy
 from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.limits import TimeLimitReached
@@ -47,7 +47,7 @@ from milp_opacity.runs.semantics import observation, observed_word
 from milp_opacity.solvers.backends import make_solver
 from milp_opacity.solvers.decoy_search import BitsetTooLarge, single_visit_decoy
 from milp_opacity.solvers.milp_oracle import decoy_at_period
-from milp_opacity.solvers.milp_state import _State
+from milp_opacity.solvers.milp_state import State
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.solvers.station_oracle import DecoyOracle
@@ -403,7 +403,7 @@ def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | Non
     candidates: list[tuple[Lasso, str]] = []
     if plan.xi is not None and plan.gamma is not None:
         candidates.append((plan.xi, plan.gamma))
-    gamma = _harmonic_decoy(inst, list(rho.loop), decoys)
+    gamma = harmonic_decoy(inst, list(rho.loop), decoys)
     if gamma is not None:
         candidates.append((rho, gamma))
     for xi, gm in candidates:
@@ -439,7 +439,7 @@ def _word_decoy(inst: Instance, plan: Plan, solver: str, threads: int | None, ca
         return None
     # its models are refused under the cap's deadline when their build would outlast it (formulation/build_budget.py)
     opt = make_solver(solver, time_limit=left, mip_gap=0.0, threads=threads, verbose=False)
-    ans = decoy_at_period(inst, xw, build_product(inst, "true"), period, opt, solver, _State(), connectivity="mixed",
+    ans = decoy_at_period(inst, xw, build_product(inst, "true"), period, opt, solver, State(), connectivity="mixed",
                           verbose=False, t_start=time.perf_counter(), time_limit=left, max_iterations=50,
                           decode_budget=20_000, graph=graph)
     if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:

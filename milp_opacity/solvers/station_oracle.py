@@ -7,7 +7,7 @@ Three answers, in order of cost (docs/formulation.md, "Station engine"):
 2. ``P`` in the *single-visit* set: yes, with a witness built from the stations (certified later
    with the plan it serves).
 3. In between, the exact decoy model of the lazy formulation (ratio condition on clock copies; a MILP
-   on the product, :func:`milp_opacity.solvers.milp_oracle._decoy_oracle`), when the product is small
+   on the product, :func:`milp_opacity.solvers.milp_oracle.decoy_oracle`), when the product is small
    enough to afford it; otherwise the answer is *undecided* and every claim that would need it is
    weakened accordingly (never a false "no").
 """
@@ -58,18 +58,18 @@ class ExactFallback:
         from milp_opacity.formulation.lifted import plain_loop_graph
         from milp_opacity.product.product import build_product
         from milp_opacity.solvers.backends import make_solver
-        from milp_opacity.solvers.milp_oracle import _decoy_oracle
-        from milp_opacity.solvers.milp_state import _State
+        from milp_opacity.solvers.milp_oracle import decoy_oracle
+        from milp_opacity.solvers.milp_state import State
 
         inst = self.instance
         if not self._parts:
             prod = build_product(inst, inst.mission)
             self._parts = dict(prod=prod, ts_prod=build_product(inst, "true"), xi=plain_loop_graph(prod),
-                               base=dict(max_multiplicity=max(1, prod.automaton.num_states)), st=_State(),
+                               base=dict(max_multiplicity=max(1, prod.automaton.num_states)), st=State(),
                                opt=make_solver(self.solver, time_limit=self.time_limit, threads=None, mip_gap=0.0,
                                                verbose=self.verbose))
         p = self._parts
-        ans = _decoy_oracle(inst, p["prod"], p["ts_prod"], p["xi"], p["base"], observed, period, top, p["opt"],
+        ans = decoy_oracle(inst, p["prod"], p["ts_prod"], p["xi"], p["base"], observed, period, top, p["opt"],
                             self.solver, p["st"], self.verbose, self.t_start, self.time_limit, self.max_iterations,
                             self.decode_budget)
         if ans.outcome == "found":

@@ -14,8 +14,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Ellipse, FancyBboxPatch
 
-from milp_opacity.viz.draw import NODE_COLORS, _node_kind
-from milp_opacity.viz.geometry import _arrow, _away_from_centre, _curve_point, _self_loop_points, stress_layout
+from milp_opacity.viz.draw import NODE_COLORS, node_kind
+from milp_opacity.viz.geometry import arrow_patch, away_from_centre, curve_point, self_loop_points, stress_layout
 
 
 def _node_sizes(g: nx.DiGraph, node_text: Mapping[Any, str], shape: Mapping[Any, str],
@@ -133,11 +133,11 @@ def _draw_roots(ax: Axes, g: nx.DiGraph, pos: dict[Any, Any], size: dict[Any, An
     for r in roots:
         if r in pos:
             (x, y), (w, h) = pos[r], size[r]
-            d = _away_from_centre((x, y), centre) if len(pos) > 1 else (-1.0, 0.0)
+            d = away_from_centre((x, y), centre) if len(pos) > 1 else (-1.0, 0.0)
             if g.has_edge(r, r):  # the self-loop takes the outward direction: come in from the side
                 d = (d[0] * math.cos(1.3) - d[1] * math.sin(1.3), d[0] * math.sin(1.3) + d[1] * math.cos(1.3))
             reach = max(w, h) / 2 + 0.45
-            _arrow(ax, (x + d[0] * reach, y + d[1] * reach), (x, y), patch_b=patches[r], color="#212121", lw=1.3,
+            arrow_patch(ax, (x + d[0] * reach, y + d[1] * reach), (x, y), patch_b=patches[r], color="#212121", lw=1.3,
                    zorder=2)
 
 
@@ -151,15 +151,15 @@ def _draw_edges(ax: Axes, g: nx.DiGraph, pos: dict[Any, Any], size: dict[Any, An
         if u == v:
             (x, y), (w, h) = pos[u], size[u]
             r = w / 2 if shape.get(u, "circle") == "circle" else min(w, h) / 2
-            d = _away_from_centre((x, y), centre)
-            pa, pb, rad, at = _self_loop_points((x, y), r, d)
-            _arrow(ax, pa, pb, rad=rad, color="#616161", lw=1.0, ls=style, zorder=1)
+            d = away_from_centre((x, y), centre)
+            pa, pb, rad, at = self_loop_points((x, y), r, d)
+            arrow_patch(ax, pa, pb, rad=rad, color="#616161", lw=1.0, ls=style, zorder=1)
             at = (at[0] + 0.12 * d[0], at[1] + 0.12 * d[1])
         else:
             rad = 0.28 if g.has_edge(v, u) else 0.0
-            _arrow(ax, pos[u], pos[v], patch_a=patches[u], patch_b=patches[v], rad=rad, color="#616161", lw=1.0,
+            arrow_patch(ax, pos[u], pos[v], patch_a=patches[u], patch_b=patches[v], rad=rad, color="#616161", lw=1.0,
                    ls=style, zorder=1)
-            at = _curve_point(pos[u], pos[v], rad)
+            at = curve_point(pos[u], pos[v], rad)
         if text:
             ax.text(at[0], at[1], text, ha="center", va="center", fontsize=7, zorder=6, color="#212121",
                     bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.9})
@@ -195,7 +195,7 @@ def draw_product(prod: Any, *, title: str | None = None, ax: Axes | None = None)
     for v, (q, b) in enumerate(prod.nodes):
         lab = ",".join(sorted(prod.label(v)))
         node_text[v] = f"({q},{b})" + (f"\n{lab}" if lab else "")
-        fill[v] = NODE_COLORS[_node_kind(inst, q)]
+        fill[v] = NODE_COLORS[node_kind(inst, q)]
     return draw_digraph(g, node_text=node_text, edge_text={(u, v): str(prod.weight(u, v)) for u, v in g.edges},
                         roots=list(prod.initial), double=prod.accepting, fill=fill,
                         title=title if title is not None else f"product T × B({prod.automaton.formula})", ax=ax)

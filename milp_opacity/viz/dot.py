@@ -18,7 +18,7 @@ from typing import Any
 
 from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
-from milp_opacity.viz.draw import NODE_COLORS, RUN_STYLES, _node_kind
+from milp_opacity.viz.draw import NODE_COLORS, RUN_STYLES, node_kind
 
 TEXT_SUFFIXES = (".dot", ".gv")
 RENDER_FORMATS = ("svg", "png", "pdf")
@@ -69,7 +69,7 @@ def ts_to_dot(inst: Instance, plan: Plan | None = None) -> str:
     for q, aps in inst.states.items():
         shown = [a if a in inst.observable else f"({a})" for a in sorted(aps)]  # type: ignore[operator]
         label = q + ("\n" + ",".join(shown) if shown else "")
-        lines.append(f"  {_q(q)} [label={_q(label)}, fillcolor={_q(NODE_COLORS[_node_kind(inst, q)])}];")
+        lines.append(f"  {_q(q)} [label={_q(label)}, fillcolor={_q(NODE_COLORS[node_kind(inst, q)])}];")
     lines.append(f"  __start -> {_q(inst.initial)};")
     for (s, t), w in inst.edges.items():  # type: ignore[union-attr]
         runs = use.get((s, t))

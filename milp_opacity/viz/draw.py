@@ -30,11 +30,11 @@ from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.instance import Instance
 from milp_opacity.viz.geometry import (
     BASE_EDGE,
-    _arrow,
-    _away_from_centre,
-    _curve_point,
-    _outward,
-    _self_loop_points,
+    arrow_patch,
+    away_from_centre,
+    curve_point,
+    outward,
+    self_loop_points,
     stress_layout,
 )
 
@@ -159,10 +159,10 @@ class _TSGeometry:
         return p
 
     def loop_dir(self, q: str) -> tuple[float, float]:
-        return (0.0, 1.0) if self.is_map else _away_from_centre(self.pos[q], self.centre)
+        return (0.0, 1.0) if self.is_map else away_from_centre(self.pos[q], self.centre)
 
 
-def _node_kind(inst: Instance, q: str) -> str:
+def node_kind(inst: Instance, q: str) -> str:
     aps = inst.label(q)
     if inst.optimize in aps:
         return "pi"
@@ -197,7 +197,7 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
     inst = geom.inst
     fs = _fontsize(geom, 10)
     for q in inst.states:
-        ax.add_patch(geom.make_patch(q, NODE_COLORS[_node_kind(inst, q)]))
+        ax.add_patch(geom.make_patch(q, NODE_COLORS[node_kind(inst, q)]))
         x, y = geom.pos[q]
         text, hidden = _label_text(inst, q, short=geom.is_map or len(inst.states) > 10)
         if show_names:
@@ -208,7 +208,7 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
             if geom.is_map:
                 tx, ty, ha, va = x, y - (0.4 * geom.r if show_names else 0.0), "center", "center"
             else:
-                d = _away_from_centre((x, y), geom.centre)
+                d = away_from_centre((x, y), geom.centre)
                 tx, ty = x + d[0] * geom.r * 1.25, y + d[1] * geom.r * 1.25
                 ha = "left" if d[0] > 0.35 else "right" if d[0] < -0.35 else "center"
                 va = "bottom" if d[1] > 0.35 else "top" if d[1] < -0.35 else "center"
@@ -216,12 +216,12 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
                     color="#616161" if hidden else "#212121", zorder=6)
     # initial state: a short arrow from nowhere
     x0, y0 = geom.pos[inst.initial]
-    d = (-1.0, 0.0) if geom.is_map else _away_from_centre((x0, y0), geom.centre)
+    d = (-1.0, 0.0) if geom.is_map else away_from_centre((x0, y0), geom.centre)
     if not geom.is_map:  # beside the label, which sits straight outwards
         a = math.radians(-55)
         d = (d[0] * math.cos(a) - d[1] * math.sin(a), d[0] * math.sin(a) + d[1] * math.cos(a))
     start = (x0 + d[0] * geom.r * 2.6, y0 + d[1] * geom.r * 2.6)
-    _arrow(ax, start, (x0, y0), patch_b=geom.patches[inst.initial], color="#212121", lw=1.4, zorder=2)
+    arrow_patch(ax, start, (x0, y0), patch_b=geom.patches[inst.initial], color="#212121", lw=1.4, zorder=2)
     ax.text(start[0], start[1], "start", ha="center", va="bottom" if d[1] >= 0 else "top", fontsize=fs * 0.75,
             color="#212121", zorder=6)
     color = "#d6d6d6" if faded else BASE_EDGE
@@ -231,8 +231,8 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
         if (s, t) in done:
             continue
         if s == t:
-            pa, pb, rad, lab = _self_loop_points(geom.pos[s], geom.r, geom.loop_dir(s))
-            _arrow(ax, pa, pb, rad=rad, color=color, lw=1.1, zorder=1)
+            pa, pb, rad, lab = self_loop_points(geom.pos[s], geom.r, geom.loop_dir(s))
+            arrow_patch(ax, pa, pb, rad=rad, color=color, lw=1.1, zorder=1)
             if show_weights:
                 _weight_label(ax, lab, w, fs)
             continue
@@ -241,10 +241,10 @@ def _draw_base(ax: Axes, geom: _TSGeometry, *, show_weights: bool, show_names: b
         if undirected:
             done.add((t, s))
         if (s, t) not in skip:
-            _arrow(ax, geom.pos[s], geom.pos[t], patch_a=geom.patches[s], patch_b=geom.patches[t], rad=rad,
+            arrow_patch(ax, geom.pos[s], geom.pos[t], patch_a=geom.patches[s], patch_b=geom.patches[t], rad=rad,
                    color=color, lw=1.1 if not geom.is_map else 1.6, zorder=1, arrow=not undirected)
         if show_weights:
-            _weight_label(ax, _curve_point(geom.pos[s], geom.pos[t], rad), w, fs)
+            _weight_label(ax, curve_point(geom.pos[s], geom.pos[t], rad), w, fs)
 
 
 def _weight_label(ax: Axes, p: tuple[float, float], w: int, fs: float) -> None:
@@ -266,7 +266,7 @@ def _finish(ax: Axes, geom: _TSGeometry, title: str | None) -> None:
 
 
 def _node_legend(inst: Instance) -> list[Any]:
-    kinds = {_node_kind(inst, q) for q in inst.states}
+    kinds = {node_kind(inst, q) for q in inst.states}
     names = {
         "pi": f"π = {inst.optimize}",
         "decoy": "decoy candidate γ ∈ {" + ", ".join(inst.decoys) + "}",  # type: ignore[arg-type]
@@ -345,18 +345,18 @@ def overlay_run(ax: Axes, geom: _TSGeometry, lasso: Lasso, *, color: str, offset
             lw = 2.2 + min(2.4, 0.8 * (len(steps) - 1)) if kind == "loop" else 1.8
             ls = "-" if kind == "loop" else (0, (4, 2))
             if s == t:
-                pa, pb, rad, lab = _self_loop_points(geom.pos[s], geom.r * (1.0 + offset), geom.loop_dir(s))
-                _arrow(ax, pa, pb, rad=rad, color=color, lw=lw, ls=ls, zorder=2)
+                pa, pb, rad, lab = self_loop_points(geom.pos[s], geom.r * (1.0 + offset), geom.loop_dir(s))
+                arrow_patch(ax, pa, pb, rad=rad, color=color, lw=lw, ls=ls, zorder=2)
                 txt_at = (lab[0] + geom.loop_dir(s)[0] * geom.r * 0.5, lab[1] + geom.loop_dir(s)[1] * geom.r * 0.5)
             else:
                 base = geom.rad(s, t)
                 rad = base + offset if (geom.is_map or offset) else base
                 if geom.is_map and geom.symmetric(s, t):
                     rad = 0.22 + offset  # the two directions of a road bend apart
-                _arrow(ax, geom.pos[s], geom.pos[t], patch_a=geom.patches[s], patch_b=geom.patches[t], rad=rad,
+                arrow_patch(ax, geom.pos[s], geom.pos[t], patch_a=geom.patches[s], patch_b=geom.patches[t], rad=rad,
                        color=color, lw=lw, ls=ls, zorder=2, alpha=0.9)
-                mid = _curve_point(geom.pos[s], geom.pos[t], rad)
-                nrm = _outward(geom.pos[s], geom.pos[t], rad if rad else 1.0)
+                mid = curve_point(geom.pos[s], geom.pos[t], rad)
+                nrm = outward(geom.pos[s], geom.pos[t], rad if rad else 1.0)
                 # alone on the TS the numbers sit beside the curve; with a second run they sit on it
                 dist = 0.0 if offset else geom.r * (0.55 if geom.is_map else 0.75)
                 txt_at = (mid[0] + nrm[0] * dist, mid[1] + nrm[1] * dist)

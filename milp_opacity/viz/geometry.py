@@ -15,7 +15,7 @@ from matplotlib.patches import FancyArrowPatch
 
 BASE_EDGE = "#9e9e9e"  # the colour of an edge no run uses
 
-def _curve_point(pa: tuple[float, float], pb: tuple[float, float], rad: float, t: float = 0.5) -> tuple[float, float]:
+def curve_point(pa: tuple[float, float], pb: tuple[float, float], rad: float, t: float = 0.5) -> tuple[float, float]:
     """Point at parameter ``t`` of matplotlib's ``arc3,rad=rad`` quadratic curve from ``pa`` to ``pb``."""
     (x1, y1), (x2, y2) = pa, pb
     dx, dy = x2 - x1, y2 - y1
@@ -24,7 +24,7 @@ def _curve_point(pa: tuple[float, float], pb: tuple[float, float], rad: float, t
     return (s * s * x1 + 2 * s * t * cx + t * t * x2, s * s * y1 + 2 * s * t * cy + t * t * y2)
 
 
-def _outward(pa: tuple[float, float], pb: tuple[float, float], rad: float) -> tuple[float, float]:
+def outward(pa: tuple[float, float], pb: tuple[float, float], rad: float) -> tuple[float, float]:
     """Unit normal on the bulging side of an ``arc3`` curve (the right-hand side for ``rad = 0``)."""
     dx, dy = pb[0] - pa[0], pb[1] - pa[1]
     n = math.hypot(dx, dy) or 1.0
@@ -32,7 +32,7 @@ def _outward(pa: tuple[float, float], pb: tuple[float, float], rad: float) -> tu
     return (sgn * dy / n, -sgn * dx / n)
 
 
-def _arrow(ax: Axes, pa: tuple[float, float], pb: tuple[float, float], *, patch_a: Any = None,
+def arrow_patch(ax: Axes, pa: tuple[float, float], pb: tuple[float, float], *, patch_a: Any = None,
            patch_b: Any = None, rad: float = 0.0, color: str = BASE_EDGE, lw: float = 1.2, ls: str = "-",
            zorder: float = 1, arrow: bool = True, alpha: float = 1.0) -> FancyArrowPatch:
     a = FancyArrowPatch(pa, pb, patchA=patch_a, patchB=patch_b, connectionstyle=f"arc3,rad={rad}",
@@ -42,7 +42,7 @@ def _arrow(ax: Axes, pa: tuple[float, float], pb: tuple[float, float], *, patch_
     return a
 
 
-def _self_loop_points(c: tuple[float, float], r: float, d: tuple[float, float]) -> tuple[
+def self_loop_points(c: tuple[float, float], r: float, d: tuple[float, float]) -> tuple[
         tuple[float, float], tuple[float, float], float, tuple[float, float]]:
     """Endpoints, ``rad`` and label point of a self-loop on a node of radius ``r`` bulging towards ``d``."""
     ang = math.atan2(d[1], d[0])
@@ -54,7 +54,7 @@ def _self_loop_points(c: tuple[float, float], r: float, d: tuple[float, float]) 
     return pa, pb, -k, (c[0] + reach * d[0], c[1] + reach * d[1])
 
 
-def _away_from_centre(p: tuple[float, float], centre: tuple[float, float]) -> tuple[float, float]:
+def away_from_centre(p: tuple[float, float], centre: tuple[float, float]) -> tuple[float, float]:
     dx, dy = p[0] - centre[0], p[1] - centre[1]
     n = math.hypot(dx, dy)
     return (0.0, 1.0) if n < 1e-9 else (dx / n, dy / n)
