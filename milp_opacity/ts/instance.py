@@ -1,17 +1,15 @@
 """The problem instance: a weighted transition system plus the mission.
 
-Validation happens here, at the boundary, once: every later stage may assume a
-well-formed instance.  Messages name the offending state/edge/AP and list the
-legal choices.
+Validation happens at construction, once (the checks: :mod:`milp_opacity.ts.instance_checks`):
+every later stage may assume a well-formed instance.  Messages name the offending state/edge/AP
+and list the legal choices.
 """
 
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import json
-import reprlib
 import threading
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -19,10 +17,11 @@ from typing import Any
 
 import networkx as nx
 
-from milp_opacity.errors import FormulaError, InstanceError
-from milp_opacity.ts.values import as_weight, check_name, check_weight_range
+from milp_opacity.errors import InstanceError
+from milp_opacity.ts.instance_checks import OBSERVATION_MODELS as OBSERVATION_MODELS
+from milp_opacity.ts.instance_checks import InstanceChecks, listing, short_repr, suggest
+from milp_opacity.ts.values import check_name
 
-OBSERVATION_MODELS = ("set", "sequence")
 _MISSION_FIELDS = frozenset({"observation", "formula", "optimize", "decoys"})
 """Fields :meth:`Instance.with_options` may change without validating the states and edges again."""
 FIELDS = ("states", "initial", "edges", "formula", "optimize", "observable", "decoys", "observation", "name",
@@ -36,53 +35,8 @@ _PLAIN = (str, int, float, bool, dict, list, tuple, frozenset, type(None))
 Spot automata inside) are dropped and rebuilt on first use."""
 
 
-def _short(value: Any) -> str:
-    """A repr that stays short whatever the value (a message must not print a whole file)."""
-    return reprlib.repr(value)
-
-
-def _edge_items(edges: Any) -> list[Any]:
-    """The edges as a list of items ``[source, target, weight]``, from a list or a mapping (s, t) -> w."""
-    if isinstance(edges, Mapping):
-        items = []
-        for key, w in edges.items():
-            if not isinstance(key, tuple) or len(key) != 2:
-                raise InstanceError(f"edges: key {_short(key)} is not a pair (source, target); a mapping of edges "
-                                    "maps (source, target) to a weight")
-            items.append((key[0], key[1], w))
-        return items
-    if isinstance(edges, (str, bytes)) or not isinstance(edges, Iterable):
-        raise InstanceError(f"edges must be a list of [source, target, weight], got {_short(edges)}")
-    return list(edges)
-
-
-def _suggest(word: str, choices: Iterable[str]) -> str:
-    close = difflib.get_close_matches(word, list(choices), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _listing(items: Iterable[str]) -> str:
-    items = sorted(items)
-    return "{" + ", ".join(items) + "}" if items else "{} (none)"
-
-
-def _name_list(value: Any, what: str) -> list[Any]:
-    """A list of names from a string, list, tuple or set; anything else is a clear error, not a TypeError."""
-    if value is None:
-        return []
-    if isinstance(value, str):
-        return [value]
-    if isinstance(value, Iterable) and not isinstance(value, (Mapping, bytes)):
-        items = list(value)
-        for item in items:
-            if not isinstance(item, str):
-                raise InstanceError(f"{what}: {_short(item)} is not a proposition name; give a list of names")
-        return items
-    raise InstanceError(f"{what}: {_short(value)} is not a list of proposition names")
-
-
 @dataclass(eq=False)
-class Instance:
+class Instance(InstanceChecks):
     """A transition system ``T = (Q, q0, δ, Π, L, w)`` with the mission ``φ ∧ GF π`` and the intruder model.
 
     Build it from a file (:func:`milp_opacity.load_instance`), from a networkx
@@ -147,193 +101,13 @@ class Instance:
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
-            raise InstanceError(f"name must be a non-empty string, got {_short(self.name)}")
+            raise InstanceError(f"name must be a non-empty string, got {short_repr(self.name)}")
         check_name(self.name, "name")
         self._check_states()
         self._check_edges()
         self._check_propositions()
         self._check_mission()
         self._check_extras()
-
-    def _check_mission(self) -> None:
-        """What is optimized and observed, the observation model and the formula (after the propositions)."""
-        self._check_roles()
-        if self.observation not in OBSERVATION_MODELS:
-            raise InstanceError(
-                f"observation: {_short(self.observation)} is not an observation model; choose one of "
-                + ", ".join(OBSERVATION_MODELS)
-            )
-        if not isinstance(self.formula, str) or not self.formula.strip():
-            raise FormulaError("formula: give an LTL formula in Spot syntax (use 'true' for no extra mission)")
-        self._check_formula()
-
-    def _check_states(self) -> None:
-        """States, their labels and the initial state (names become strings)."""
-        if not isinstance(self.states, Mapping) or not self.states:
-            raise InstanceError("states must be a non-empty mapping state -> list of atomic propositions")
-        labels: dict[str, frozenset[str]] = {}
-        for raw, aps in self.states.items():
-            if not isinstance(raw, (str, int)) or isinstance(raw, bool):
-                raise InstanceError(f"state name {_short(raw)} must be a string")
-            s = str(raw)
-            if s in labels:
-                raise InstanceError(f"state {s!r} is declared twice")
-            check_name(s, "state name")
-            aps = _name_list(aps, f"state {s!r}")
-            for ap in aps:
-                if not ap.isidentifier():
-                    raise InstanceError(
-                        f"state {s!r}: proposition {ap!r} is not a valid name (letters, digits, underscore; "
-                        "not starting with a digit)"
-                    )
-            labels[s] = frozenset(aps)
-        self.states = labels
-        if isinstance(self.initial, (str, int)) and not isinstance(self.initial, bool):
-            self.initial = str(self.initial)
-        if not isinstance(self.initial, str) or self.initial not in labels:
-            raise InstanceError(
-                f"initial state {_short(self.initial)} is not a declared state; declared states: {_listing(labels)}"
-                + (_suggest(self.initial, labels) if isinstance(self.initial, str) else "")
-            )
-
-    def _check_edges(self) -> None:
-        """Edges ``[source, target, weight]`` between declared states, each once, positive integer weights."""
-        labels = self.states
-        items = _edge_items(self.edges)
-        edges: dict[tuple[str, str], int] = {}
-        for i, item in enumerate(items):
-            if not isinstance(item, (list, tuple)) or len(item) != 3:
-                raise InstanceError(f"edge #{i} is {_short(item)}; each edge is [source, target, weight]")
-            for end in item[:2]:
-                if not isinstance(end, (str, int)) or isinstance(end, bool):
-                    raise InstanceError(f"edge #{i}: {_short(end)} is not a state name; each edge is "
-                                        "[source, target, weight]")
-            s, t, w = str(item[0]), str(item[1]), item[2]
-            for end, role in ((s, "source"), (t, "target")):
-                if end not in labels:
-                    raise InstanceError(
-                        f"edge {s} -> {t}: {role} {end!r} is not a declared state{_suggest(end, labels)}; "
-                        f"declared states: {_listing(labels)}"
-                    )
-            if (s, t) in edges:
-                raise InstanceError(f"edge {s} -> {t} is declared twice; keep one (the TS is a simple digraph)")
-            edges[(s, t)] = as_weight(w, f"edge {s} -> {t}")
-        check_weight_range(edges)
-        self.edges = edges
-
-    def _check_propositions(self) -> None:
-        """The propositions: those the labels use, or the declared list (which must contain them)."""
-        used = frozenset().union(*self.states.values())
-        if self.propositions is None:
-            props = used
-        else:
-            props = frozenset(_name_list(self.propositions, "propositions"))
-            for p in props:
-                if not p.isidentifier():
-                    raise InstanceError(f"proposition {p!r} is not a valid name")
-            extra = used - props
-            if extra:
-                raise InstanceError(
-                    f"labels use propositions {_listing(extra)} that are not in 'propositions' {_listing(props)}"
-                )
-        self.propositions = props
-
-    def _check_roles(self) -> None:
-        """What is optimized, what the intruder sees, and the decoy candidates Γ."""
-        props = self.propositions
-
-        def check_aps(names: Iterable[str], what: str) -> frozenset[str]:
-            out = set()
-            for n in _name_list(names, what):
-                if n not in props:
-                    raise InstanceError(
-                        f"{what}: {n!r} is not an atomic proposition of the instance{_suggest(str(n), props)}; "
-                        f"known propositions: {_listing(props)}"
-                    )
-                out.add(n)
-            return frozenset(out)
-
-        if not isinstance(self.optimize, str) or self.optimize not in props:
-            raise InstanceError(
-                f"optimize: {_short(self.optimize)} is not an atomic proposition of the instance"
-                f"{_suggest(str(self.optimize), props)}; known propositions: {_listing(props)}"
-            )
-        if self.observable is None:
-            raise InstanceError("observable: list the propositions the intruder sees (may be empty: [])")
-        obs = check_aps(self.observable, "observable")
-        if self.unobservable is not None:
-            unobs = check_aps(self.unobservable, "unobservable")
-            both = obs & unobs
-            if both:
-                raise InstanceError(
-                    f"propositions {_listing(both)} are listed as both observable and unobservable; "
-                    "each proposition is one or the other"
-                )
-            missing = props - obs - unobs
-            if missing:
-                raise InstanceError(
-                    f"propositions {_listing(missing)} are neither observable nor unobservable; "
-                    "list each proposition in exactly one of the two"
-                )
-        self.observable = obs
-        self.unobservable = props - obs
-        allowed_decoys = frozenset(self.unobservable - {self.optimize})
-        if self.decoys is None:
-            decoys = sorted(allowed_decoys)
-        else:
-            decoys_list = _name_list(self.decoys, "decoys")
-            decoys = []
-            for d in decoys_list:
-                if d not in allowed_decoys:
-                    why = (
-                        "it is observable" if d in obs else
-                        "it is the optimized proposition" if d == self.optimize else
-                        "it is not a proposition of the instance" + _suggest(str(d), props)
-                    )
-                    raise InstanceError(
-                        f"decoys: {d!r} cannot be a decoy ({why}); decoys are unobservable propositions "
-                        f"other than {self.optimize!r}: {_listing(allowed_decoys)}"
-                    )
-                if d not in decoys:
-                    decoys.append(d)
-        if not decoys:
-            raise InstanceError(
-                "no decoy candidate: the decoy set Γ must be a non-empty subset of the unobservable "
-                f"propositions other than optimize={self.optimize!r}, which here are {_listing(allowed_decoys)}"
-            )
-        self.decoys = tuple(decoys)
-
-    def _check_extras(self) -> None:
-        """The HOA mission automaton, positions and node ids (after the states and propositions)."""
-        if self.mission_hoa is not None:
-            from milp_opacity.buchi.translate import check_hoa
-
-            self.mission_hoa = check_hoa(self.mission_hoa, self.propositions)  # type: ignore[arg-type]
-        from milp_opacity.ts.annotations import check_node_ids, check_positions
-
-        self.pos = check_positions(self.pos, self.states)
-        self.node_ids = check_node_ids(self.node_ids, self.states)
-
-    def _check_formula(self) -> None:
-        from milp_opacity.buchi.translate import formula_aps, quote_names, split_word_hint
-
-        spot_text = quote_names(self.formula, self.propositions)  # type: ignore[arg-type]
-        try:
-            aps = formula_aps(spot_text)
-        except FormulaError as exc:  # Spot says what is wrong; add what is allowed
-            raise FormulaError(
-                f"{exc}; LTL operators: ! & | -> <-> X F G U R W M, constants true false; "
-                f"propositions: {_listing(self.propositions)}"
-            ) from None
-        unknown = [a for a in aps if a not in self.propositions]
-        if unknown:
-            a = unknown[0]
-            raise FormulaError(
-                f"formula {self.formula!r} mentions {a!r}, which is not an atomic proposition of the instance"
-                f"{_suggest(a, self.propositions)}{split_word_hint(self.formula, a)}; "
-                f"known propositions: {_listing(self.propositions)}"
-            )
-        self._cache["spot_formula"] = spot_text
 
     # ---- convenient views -------------------------------------------------
     @property
@@ -344,8 +118,8 @@ class Instance:
         try:
             return self.states[q]  # type: ignore[index]
         except (KeyError, TypeError):
-            raise InstanceError(f"label: {_short(q)} is not a state{_suggest(str(q), self.states)}; states: "
-                                f"{_listing(list(self.states)[:20])}") from None
+            raise InstanceError(f"label: {short_repr(q)} is not a state{suggest(str(q), self.states)}; states: "
+                                f"{listing(list(self.states)[:20])}") from None
 
     def weight(self, s: str, t: str) -> int:
         try:
@@ -355,7 +129,7 @@ class Instance:
                 self.label(q)  # names a state that does not exist
             succ = sorted(self.successors[s])[:20]
             raise InstanceError(f"weight: there is no edge {s} -> {t}; the edges from {s!r} go to "
-                                f"{_listing(succ)}") from None
+                                f"{listing(succ)}") from None
 
     @property
     def successors(self) -> Mapping[str, list[str]]:
