@@ -34,24 +34,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from milp_opacity import limits, progress
-from milp_opacity.certify.checker import certify
 from milp_opacity.decode.runs import harmonic_decoy
 from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
-from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.limits import TimeLimitReached
-from milp_opacity.product.product import build_product
 from milp_opacity.reduce.letter_history import HistoryLift, lift_history, project
 from milp_opacity.reduce.letter_sync import SyncRefutation, refute_level
 from milp_opacity.runs.lasso import Lasso
-from milp_opacity.runs.semantics import observation, observed_word
-from milp_opacity.solvers.backends import make_solver
-from milp_opacity.solvers.decoy_search import BitsetTooLarge, single_visit_decoy
-from milp_opacity.solvers.milp_oracle import decoy_at_period
-from milp_opacity.solvers.milp_state import State
+from milp_opacity.solvers.decoy_search import BitsetTooLarge
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
+from milp_opacity.solvers.sequence_decoys import best_own_decoy, certified_plan, prefix_claim, word_decoy
 from milp_opacity.solvers.station_oracle import DecoyOracle
-from milp_opacity.synthesizer.word import plan_word_product
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -356,7 +349,7 @@ def _letter_sync(instance: Instance, out: SetRelaxation, solver: str, time_limit
     res.message = (f"{got.reason} (letter-synchronised pairs, docs/formulation.md step 0 (g)); this plan ({out.seed_from}) "
                    f"has J_rho = {j} and period {j}, the least period a run with that J_rho can have: it is the "
                    "sequence optimum for every period")
-    res.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": _prefix_claim(
+    res.stats["tie_breaks"] = {"J_rho": "proven", "period": "proven", "prefix_cost": prefix_claim(
         seed, "the plan's own prefix; a cheaper prefix showing the same word may exist")}
     out.result = res
     out.stats["outcome"] = f"sequence optimum = the seed, J_rho = P = {j} (letter-synchronised pairs)"
@@ -372,15 +365,10 @@ def _refute(instance: Instance, level: int, budget: float) -> SyncRefutation | N
         return None
 
 
-def _prefix_claim(plan: Plan, found: str) -> str:
-    """The prefix-cost tie-break of a plan proven by J and P alone: proven only when the prefix costs nothing."""
-    return "proven" if plan.prefix_cost == 0 else f"{found}: not proven minimal (docs/semantics.md)"
-
-
 def _keep_own_decoys(instance: Instance, out: SetRelaxation, collect: dict[str, Any],
                      back: Callable[[Lasso], Lasso]) -> None:
     """The stage's runs that are their own decoys, mapped back and certified here; the best one overall is kept."""
-    own = _best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
+    own = best_own_decoy(instance, [(back(p.rho), p.gamma) for p in collect.get("own_decoys", [])])
     if own is not None and (out.own_decoy is None or plan_key(instance, own) < plan_key(instance, out.own_decoy)):
         out.own_decoy = own
         _offer_seed(instance, out, own, "a run that is its own decoy (rho = xi, found by the set model's station engine)")
@@ -407,66 +395,17 @@ def _sequence_opaque(inst: Instance, plan: Plan, solver: str, threads: int | Non
     if gamma is not None:
         candidates.append((rho, gamma))
     for xi, gm in candidates:
-        got = _certified(inst, rho, xi, gm)
+        got = certified_plan(inst, rho, xi, gm)
         if got is not None:
             return got
     try:
         with limits.active(limits.Deadline.after(max(0.0, cap - (time.perf_counter() - t0)))):
-            return _word_decoy(inst, plan, solver, threads, cap, t0)
+            return word_decoy(inst, plan, solver, threads, cap, t0)
     except TimeLimitReached:  # the cap (or the solve's own limit): no shortcut, the lazy engine decides
         return None
     except (BitsetTooLarge, PeriodSetTooLarge) as exc:  # rho's word product too large for the exact decoy search
         log.info("no word decoy search for the relaxation's plan: %s", exc)
         return None
-
-
-def _word_decoy(inst: Instance, plan: Plan, solver: str, threads: int | None, cap: float, t0: float) -> Plan | None:
-    """A single-visit or exact decoy on the word product of rho's word (within the relaxation's cap)."""
-    rho, period, decoys = plan.rho, plan.period, list(inst.decoys)
-    word = observed_word(inst, rho)
-    xw = plan_word_product(inst, word)
-    graph = plain_loop_graph(xw)
-    if graph.num_nodes == 0:
-        return None
-    observed = plan.observation if isinstance(plan.observation, frozenset) else None
-    found = single_visit_decoy(xw, graph, observed, period, decoys)
-    if found is not None:
-        got = _certified(inst, rho, found[0], found[1])
-        if got is not None:
-            return got
-    left = max(0.0, cap - (time.perf_counter() - t0))
-    if left <= 0:
-        return None
-    # its models are refused under the cap's deadline when their build would outlast it (formulation/build_budget.py)
-    opt = make_solver(solver, time_limit=left, mip_gap=0.0, threads=threads, verbose=False)
-    ans = decoy_at_period(inst, xw, build_product(inst, "true"), period, opt, solver, State(), connectivity="mixed",
-                          verbose=False, t_start=time.perf_counter(), time_limit=left, max_iterations=50,
-                          decode_budget=20_000, graph=graph)
-    if ans.outcome == "found" and ans.decoy is not None and ans.gamma is not None:
-        return _certified(inst, rho, ans.decoy, ans.gamma)
-    return None
-
-
-def _best_own_decoy(inst: Instance, own: list[tuple[Lasso, str | None]]) -> Plan | None:
-    """The best of the set engine's runs that are their own decoys, rebuilt and certified in ``inst``'s model."""
-    best: Plan | None = None
-    for rho, gamma in own:
-        assert gamma is not None
-        got = _certified(inst, rho, rho, gamma)
-        if got is not None and (best is None or plan_key(inst, got) < plan_key(inst, best)):
-            best = got
-    return best
-
-
-def _certified(inst: Instance, rho: Lasso, xi: Lasso, gamma: str) -> Plan | None:
-    """The plan ``(rho, xi, gamma)`` if the certificate checker passes it, else None.
-
-    Two runs the intruder tells apart fail before any plan is built (one pass over each loop instead of
-    the checker's dozen: a relaxation's decoy usually shows another word, and map-sized loops are long)."""
-    if xi != rho and observation(inst, rho) != observation(inst, xi):
-        return None
-    p = build_plan(inst, rho, xi, gamma)
-    return p if certify(inst, p).ok else None
 
 
 def letter_sync_after(instance: Instance, result: Result, t_start: float, time_limit: float | None) -> None:
@@ -489,7 +428,7 @@ def letter_sync_after(instance: Instance, result: Result, t_start: float, time_l
         result.status, result.bounds = Status.OPTIMAL, {}
         tie = dict(result.stats.get("tie_breaks") or {})
         tie.update(J_rho="proven", period="proven")
-        tie.setdefault("prefix_cost", _prefix_claim(plan, "cheapest prefix for the loop found"))
+        tie.setdefault("prefix_cost", prefix_claim(plan, "cheapest prefix for the loop found"))
         result.stats["tie_breaks"] = tie
         result.message = (f"{got.reason}, and this plan has P = J_rho = {plan.J_rho}: the optimum for every period "
                           "(letter-synchronised pairs, docs/formulation.md step 0 (g))"
