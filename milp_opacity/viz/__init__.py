@@ -28,7 +28,8 @@ from milp_opacity.viz.dot import (
     to_dot,
     ts_to_dot,
 )
-from milp_opacity.viz.draw import draw_plan, draw_ts, grid_positions, save_figure, ts_layout
+from milp_opacity.viz.draw import draw_plan, draw_ts, save_figure
+from milp_opacity.viz.layout import grid_positions, ts_layout
 from milp_opacity.viz.timeline import RunTimeline, plot_timeline, run_timeline
 
 __all__ = [
