@@ -57,22 +57,22 @@ def main(argv: list[str] | None = None) -> int:
             counts[name][g["status"]] += 1
             rows.append({"instance": inst.name, "states": len(inst.states), "series": name, **g})
         lazy, new = got["lazy"], got["stations"]
-        if new["status"] == "optimal":
+        if new["status"] in ("optimal", "optimal_jp"):
             if lazy["status"] == "optimal_within_bounds" and (lazy["J"], lazy["P"]) != (new["J"], new["P"]):
                 contradicted["bounded optimum not the global one"] += 1
             if lazy["status"] == "infeasible_within_bounds":
                 contradicted["bounded infeasible, but a plan exists"] += 1
-            if lazy["status"] == "optimal" and (lazy["J"], lazy["P"]) != (new["J"], new["P"]):
+            if lazy["status"] in ("optimal", "optimal_jp") and (lazy["J"], lazy["P"]) != (new["J"], new["P"]):
                 contradicted["DISAGREEMENT between global answers"] += 1
         print(f"\r{i + 1}/{a.n}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    statuses = ["optimal", "optimal_within_bounds", "infeasible", "infeasible_within_bounds", "feasible", "unknown",
+    statuses = ["optimal", "optimal_jp", "optimal_within_bounds", "infeasible", "infeasible_within_bounds", "feasible", "unknown",
                 "error"]
     print("| status | " + " | ".join(name for name, _ in SERIES) + " |")
     print("|---|" + "---|" * len(SERIES))
     for s in statuses:
         print(f"| {s} | " + " | ".join(str(counts[name][s]) for name, _ in SERIES) + " |")
-    glob = {name: counts[name]["optimal"] + counts[name]["infeasible"] for name, _ in SERIES}
+    glob = {name: counts[name]["optimal"] + counts[name]["optimal_jp"] + counts[name]["infeasible"] for name, _ in SERIES}
     print("| **global answers** | " + " | ".join(f"**{glob[name]}/{a.n}**" for name, _ in SERIES) + " |")
     for what, c in sorted(contradicted.items()):
         print(f"lazy answers the default's global proof contradicts: {what}: {c}")

@@ -25,8 +25,7 @@ from milp_opacity.solvers.registry import METHODS, available_methods, method_opt
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 from milp_opacity.ts.io import load_instance, save_instance
-
-__version__ = "0.1.0"
+from milp_opacity.version import __version__
 
 
 def clear_caches(*instances: Instance) -> None:

@@ -347,9 +347,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from milp_opacity import __version__
     from milp_opacity.commands import add_commands, add_mission_args
     from milp_opacity.solvers.registry import DEFAULT_METHOD
+    from milp_opacity.version import __version__
 
     parser = _Parser(
         prog=PROG,

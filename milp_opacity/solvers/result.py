@@ -144,7 +144,7 @@ class Result:
 
     def stamp(self, instance: Any) -> None:
         """Record which instance (name, content hash) and which package version this result is for."""
-        from milp_opacity import __version__
+        from milp_opacity.version import __version__
 
         self.instance, self.instance_hash, self.version = instance.name, instance.content_hash(), __version__
 
