@@ -7,7 +7,13 @@ product (:mod:`milp_opacity.product`) → synthesizer
 decode (:mod:`milp_opacity.decode`) → certify (:mod:`milp_opacity.certify`).
 """
 
-from milp_opacity.certify.checker import Certificate, Failure, certify
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import Any
+
 from milp_opacity.errors import (
     FormulaError,
     InstanceError,
@@ -19,12 +25,49 @@ from milp_opacity.errors import (
     UnknownMethodError,
     UnsupportedError,
 )
-from milp_opacity.export.waypoints import Waypoint, waypoints
-from milp_opacity.runs.lasso import Lasso
-from milp_opacity.solvers.registry import METHODS, available_methods, method_options, solve
-from milp_opacity.solvers.result import Plan, Result, Status, Termination
-from milp_opacity.ts.instance import Instance
-from milp_opacity.ts.io import load_instance, save_instance
+
+# The public API, imported on first use (PEP 562): ``import milp_opacity`` stays light, so the command line
+# installs its signal handlers before Spot, networkx and Pyomo are loaded (a Ctrl-C then never shows a traceback).
+_LAZY = {
+    "Certificate": "milp_opacity.certify.checker", "Failure": "milp_opacity.certify.checker",
+    "certify": "milp_opacity.certify.checker", "Waypoint": "milp_opacity.export.waypoints",
+    "waypoints": "milp_opacity.export.waypoints", "Lasso": "milp_opacity.runs.lasso",
+    "METHODS": "milp_opacity.solvers.registry", "available_methods": "milp_opacity.solvers.registry",
+    "method_options": "milp_opacity.solvers.registry", "solve": "milp_opacity.solvers.registry",
+    "Plan": "milp_opacity.solvers.result", "Result": "milp_opacity.solvers.result",
+    "Status": "milp_opacity.solvers.result", "Termination": "milp_opacity.solvers.result",
+    "Instance": "milp_opacity.ts.instance", "load_instance": "milp_opacity.ts.io", "save_instance": "milp_opacity.ts.io",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'milp_opacity' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(types.ModuleType):
+    """``milp_opacity.certify`` is the function (as when it was imported eagerly), not the subpackage that
+    importing ``milp_opacity.certify.checker`` would otherwise bind in its place."""
+
+    @property
+    def certify(self) -> Any:
+        return __getattr__("certify")
+
+    @certify.setter
+    def certify(self, value: Any) -> None:
+        pass  # the import system binding the subpackage: it stays in sys.modules
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 __version__ = "0.1.0"
 

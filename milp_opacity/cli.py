@@ -7,9 +7,10 @@ plan whose optimality is not proven, 1 when there is no plan and no proof (or th
 plan fails certification; for ``check``: the plan fails), 2 on bad input or usage
 (one line ``milp-opacity: error: <message>`` on stderr, never a traceback), 3 on
 an internal error (a bug; ``--verbose`` shows the traceback), 130 when
-interrupted.  ``check`` exits 0 when the plan certifies.  ``--out`` is written
-atomically and only when ``solve`` has an answer (a plan or a proof), so a failed
-run leaves no file.
+interrupted (SIGINT), 143 when terminated (SIGTERM).  ``check`` exits 0 when the plan
+certifies.  ``--out`` is written atomically (:mod:`milp_opacity.outputs`: never onto an
+input or a special file) and only when ``solve`` has an answer (a plan or a proof),
+so a failed run leaves no file.  ``--time-limit`` covers the whole command.
 stdout carries only the answer; everything else goes through :mod:`logging`
 to stderr (``-q``, default, ``-v``, ``-vv``: see :mod:`milp_opacity.logsetup`).
 """
@@ -18,110 +19,37 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import os
 import sys
-import tempfile
-import traceback
+import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any, NoReturn
 
-import yaml
-
+from milp_opacity.cli_base import (
+    EXIT_FAIL,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    EXIT_USAGE,
+    PROG,
+    CommandTimeLimit,
+    UsageError,
+    check_out_path,
+    dumps,
+    exit_code,
+    interrupted_code,
+    jsonable,
+    load_plan,
+    note,
+    time_left,
+    time_limit_arg,
+    warn,
+    within,
+    write_output,
+)
 from milp_opacity.errors import OpacityError, UnknownMethodError
 
-PROG = "milp-opacity"
-EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
-EXIT_BOUNDED, EXIT_FEASIBLE, EXIT_INTERRUPTED = 4, 5, 130
-
-
-def exit_code(status: Any) -> int:
-    """The exit code of ``solve`` for a result status: a script tells global from bounded answers by it alone."""
-    from milp_opacity.solvers.result import Status
-
-    if status.is_global:
-        return EXIT_OK
-    if status.is_bounded:
-        return EXIT_BOUNDED
-    if status == Status.FEASIBLE:
-        return EXIT_FEASIBLE
-    return EXIT_FAIL
-
-
-class UsageError(OpacityError):
-    """A command-line argument that argparse cannot check by itself (bad --out path, KEY=VALUE, ...)."""
-
-
-# ---------------------------------------------------------------------------
-# small helpers
-
-
-def _progress(args: argparse.Namespace, text: str) -> None:
-    """One line on stderr before anything that can take long (stdout stays clean for --json)."""
-    if not getattr(args, "quiet", False):
-        print(text, file=sys.stderr, flush=True)
-
-
-def _warn(text: str) -> None:
-    print(f"{PROG}: warning: {text}", file=sys.stderr, flush=True)
-
-
-def _jsonable(x: Any) -> Any:
-    """json.dumps fallback: sets sorted, infinities as "inf", anything else as its string."""
-    if isinstance(x, (set, frozenset)):
-        return sorted(x)
-    if hasattr(x, "to_dict"):
-        return x.to_dict()
-    return str(x)
-
-
-def _dumps(data: Any) -> str:
-    def fix(v: Any) -> Any:
-        if isinstance(v, float) and (math.isinf(v) or math.isnan(v)):
-            return str(v)
-        if isinstance(v, dict):
-            return {str(k): fix(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [fix(x) for x in v]
-        return v
-
-    return json.dumps(fix(data), indent=2, default=_jsonable) + "\n"
-
-
-def _check_out_path(out: str | None, inputs: Sequence[str]) -> Path | None:
-    """Fail before solving (not after minutes of work) when --out cannot be written."""
-    if out is None:
-        return None
-    p = Path(out)
-    if p.is_dir():
-        raise UsageError(f"--out {out!r} is a directory; give a file name such as plan.json")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise UsageError(f"--out {out!r}: directory {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise UsageError(f"--out {out!r}: directory {str(parent)!r} is not writable")
-    for src in inputs:
-        if Path(src).exists() and p.exists() and p.resolve() == Path(src).resolve():
-            raise UsageError(f"--out {out!r} would overwrite the input file; choose another name")
-    return p
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    """All or nothing: a temporary file in the same directory, renamed into place; removed on any failure."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+__all__ = ["main", "build_parser", "exit_code", "UsageError", "PROG"]
 
 
 def _solve_with_progress(args: argparse.Namespace, instance: Any, method: str, options: dict[str, Any]) -> Any:
@@ -146,6 +74,8 @@ def _solve_with_progress(args: argparse.Namespace, instance: Any, method: str, o
 
 def _parse_option(text: str) -> tuple[str, Any]:
     """``KEY=VALUE``; VALUE is read as a YAML scalar (12 → int, 0.5 → float, true → bool, else a string)."""
+    import yaml
+
     key, sep, raw = text.partition("=")
     key = key.strip().replace("-", "_")
     if not sep or not key or not key.isidentifier():
@@ -157,28 +87,16 @@ def _parse_option(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def _load_plan(path: str) -> Any:
-    """A Plan from a plan file or from a saved Result (its "plan" key), with one-line errors."""
-    from milp_opacity.solvers.result import Plan
-
-    return Plan.load(path)
-
-
 # ---------------------------------------------------------------------------
 # commands
 
 
-def cmd_solve(args: argparse.Namespace) -> int:
-    from milp_opacity.commands import load_from_args
+def _solve_options(args: argparse.Namespace, instance: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The method's options from the flags (checked: bad input is one line, before any solving), and its legal ones."""
     from milp_opacity.solvers.options import validate_options
-    from milp_opacity.solvers.registry import method_option_specs, method_options
-    from milp_opacity.solvers.result import Status, Termination
+    from milp_opacity.solvers.registry import default_method_for, method_option_specs, method_options
 
-    out = _check_out_path(args.out, [args.file])
-    instance = load_from_args(args)  # bad input is reported first, whatever the method
     if args.method is None:
-        from milp_opacity.solvers.registry import default_method_for
-
         args.method = default_method_for(instance)
     legal = method_options(args.method)  # UnknownMethodError names the registered methods
     options: dict[str, Any] = {}
@@ -197,28 +115,41 @@ def cmd_solve(args: argparse.Namespace) -> int:
         options[key] = value
     if args.verbose >= 2 and "verbose" in legal:  # -vv: the raw solver log (logged at INFO by the method)
         options.setdefault("verbose", True)
-    validate_options(args.method, method_option_specs(args.method), options)  # bad input: one line, nothing else
+    options = validate_options(args.method, method_option_specs(args.method), options)
     for text in ignored:
-        _warn(text)
+        warn(text)
+    return options, legal
 
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from milp_opacity.commands import load_from_args
+    from milp_opacity.limits import stop_signal
+    from milp_opacity.solvers.result import Status, Termination
+
+    out = check_out_path(args.out, args)
+    with within(args.deadline, args.time_limit):  # loading counts against --time-limit
+        instance = load_from_args(args)  # bad input is reported first, whatever the method
+        options, legal = _solve_options(args, instance)
+    if options.get("time_limit") is not None and args.deadline.at is not None:
+        options["time_limit"] = time_left(args.deadline, args.time_limit, "loading")  # the rest goes to the solve
     backend = options.get("solver", legal.get("solver"))
-    how = f"{args.method} ({backend})" if backend else args.method
-    _progress(args, f"solving {instance.name} with {how}…")
+    note(args, f"solving {instance.name} with {args.method} ({backend})…" if backend else
+         f"solving {instance.name} with {args.method}…")
     result = _solve_with_progress(args, instance, args.method, options)
 
     if args.verbose and result.log:
         print(result.log, file=sys.stderr)
     if args.json:
-        sys.stdout.write(_dumps(result.to_dict()))
+        sys.stdout.write(dumps(result.to_dict()))
     else:
         print(f"instance: {instance.name} ({instance.num_states} states, {instance.num_edges} edges) from {args.file}")
         print(result.summary())
         if args.verbose and result.certificate is not None:
-            print("recomputed: " + json.dumps(result.certificate.to_dict()["computed"], default=_jsonable))
-    if result.termination == Termination.INTERRUPTED:  # what was found is shown, nothing is written
+            print("recomputed: " + json.dumps(result.certificate.to_dict()["computed"], default=jsonable))
+    if result.termination == Termination.INTERRUPTED or stop_signal() is not None:  # shown, never written
         print(f"{PROG}: interrupted" + (" (the plan shown is the best found so far; --out not written)"
                                         if result.plan is not None and out is not None else ""), file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return interrupted_code()
     code = exit_code(result.status)
     if result.status.is_optimal or result.status == Status.FEASIBLE:
         assert result.plan is not None, "a plan-carrying status without a plan"
@@ -228,10 +159,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
                   file=sys.stderr)
         return EXIT_FAIL
     if out is not None:
-        try:
-            _atomic_write(out, _dumps(result.to_dict()))
-        except OSError as exc:
-            raise UsageError(f"cannot write --out {str(out)!r}: {exc.strerror or exc}") from None
+        write_output(dumps(result.to_dict()), out, args)
         if not args.json:
             print(f"result written to {out}")
     return code
@@ -242,20 +170,20 @@ def cmd_check(args: argparse.Namespace) -> int:
     from milp_opacity.commands import load_from_args, other_instance_note
 
     instance = load_from_args(args)
-    plan = _load_plan(args.plan)
-    note = other_instance_note(instance, args.plan)
-    if note:
-        _warn(note)
+    plan = load_plan(args.plan)
+    other = other_instance_note(instance, args.plan)
+    if other:
+        warn(other)
     cert = certify(instance, plan, opacity=not args.run_only)
     if args.json:
-        sys.stdout.write(_dumps(cert.to_dict()))
+        sys.stdout.write(dumps(cert.to_dict()))
     else:
         print(f"instance: {instance.name} from {args.file}")
         print(f"plan: {args.plan}")
         print(plan.summary())
         print(cert)
         if args.verbose:
-            print("recomputed: " + json.dumps(cert.to_dict()["computed"], default=_jsonable))
+            print("recomputed: " + json.dumps(cert.to_dict()["computed"], default=jsonable))
     return EXIT_OK if cert.ok else EXIT_FAIL
 
 
@@ -263,11 +191,12 @@ def cmd_info(args: argparse.Namespace) -> int:
     from milp_opacity.commands import load_from_args
     from milp_opacity.info import format_info, instance_info
 
-    instance = load_from_args(args)
-    _progress(args, f"building automata and products for {instance.name}…")
-    info = instance_info(instance, file=args.file, synthesizer=not args.no_synthesizer)
+    with within(args.deadline, args.time_limit):
+        instance = load_from_args(args)
+        note(args, f"building automata and products for {instance.name}…")
+        info = instance_info(instance, file=args.file, synthesizer=not args.no_synthesizer)
     if args.json:
-        sys.stdout.write(_dumps(info))
+        sys.stdout.write(dumps(info))
     else:
         print("\n".join(format_info(info)))
     return EXIT_OK
@@ -293,7 +222,7 @@ def cmd_methods(args: argparse.Namespace) -> int:
             row.update(available=False, options={}, description=f"broken: {type(exc).__name__}: {exc}")
         rows.append(row)
     if args.json:
-        sys.stdout.write(_dumps(rows))
+        sys.stdout.write(dumps(rows))
         return EXIT_OK
     for row in rows:
         head = row["method"] + (" (default)" if row["default"] else "")
@@ -329,8 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Opacity-preserving optimal path planning for LTL missions (see README.md and docs/).",
         epilog="exit codes (solve): 0 global answer (optimal, or infeasible), 4 bounded answer (optimal or infeasible "
                "within the reported bounds), 5 feasible plan (optimality not proven), 1 no plan and no proof / plan "
-               "fails certification, 2 bad input or usage, 3 internal error, 130 interrupted; check: 0 the plan "
-               "certifies, 1 it does not",
+               "fails certification, 2 bad input or usage, 3 internal error, 130 interrupted (SIGINT), 143 terminated "
+               "(SIGTERM); check: 0 the plan certifies, 1 it does not",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -349,8 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"solver method (default: {DEFAULT_METHOD}, for both observation models; see "
                         "'milp-opacity methods')")
     p.add_argument("--solver", "-s", help="MILP backend for methods with a 'solver' option (e.g. highs, cbc, glpk)")
-    p.add_argument("--time-limit", "-t", type=_positive_float, metavar="S",
-                   help="time limit in seconds, for methods with a 'time_limit' option")
+    p.add_argument("--time-limit", "-t", type=time_limit_arg, metavar="S",
+                   help="time limit in seconds for the whole command (loading and start-up included), for methods "
+                        "with a 'time_limit' option; inf and values above 1e7 mean 1e7")
     p.add_argument("--option", "-o", action="append", metavar="KEY=VALUE",
                    help="a method option, repeatable (see 'milp-opacity methods')")
     p.add_argument("--out", metavar="PLAN.json",
@@ -373,6 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Sizes of the TS, the Büchi automata, the products and the synthesizers.")
     p.add_argument("file", metavar="FILE", help="instance file")
     p.add_argument("--no-synthesizer", action="store_true", help="skip the (possibly large) bipartite synthesizers")
+    p.add_argument("--time-limit", "-t", type=time_limit_arg, metavar="S",
+                   help="give up (exit 1) after S seconds for the whole command")
     common(p, "print the sizes as JSON")
     add_mission_args(p)
     p.set_defaults(func=cmd_info)
@@ -382,26 +314,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_methods)
     add_commands(sub, common)  # waypoints, export, compare (milp_opacity.commands)
     return parser
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: the time limit must be a positive number of seconds")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: give a positive whole number")
-    return value
 
 
 def _safe_streams() -> None:
@@ -414,26 +326,57 @@ def _safe_streams() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``milp-opacity``; returns the exit code (see the module docstring)."""
+    """Entry point of ``milp-opacity``; returns the exit code (see the module docstring).
+
+    The SIGINT/SIGTERM handlers come first, before the parser and the heavy imports it pulls in, so that
+    a signal at any moment ends in 130/143 and one line, never a traceback.
+    """
+    from milp_opacity.limits import install_stop_handlers
+
+    restore = install_stop_handlers()
+    try:
+        started = time.monotonic()  # the command's clock: --time-limit counts from here
+        try:
+            return _run(argv, started)
+        except KeyboardInterrupt:  # while parsing, or while reporting another outcome
+            sys.stderr.write(f"{PROG}: interrupted\n")
+            return interrupted_code()
+    finally:
+        restore()
+
+
+def _run(argv: Sequence[str] | None, started: float) -> int:
+    from milp_opacity.limits import Deadline, stop_signal
+
     _safe_streams()
     parser = build_parser()
     args = parser.parse_args(argv)  # usage errors: one line, exit 2 (_Parser.error)
+    if args.command != "compare":  # compare's --time-limit is per run
+        args.deadline = Deadline.after(getattr(args, "time_limit", None), start=started)
     from milp_opacity.logsetup import configured
 
     try:
         with configured(-1 if getattr(args, "quiet", False) else getattr(args, "verbose", 0)):
-            return int(args.func(args))
+            code = int(args.func(args))
+        if stop_signal() is not None and code not in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+            raise KeyboardInterrupt  # an interrupt something swallowed: never an exit 0 after it
+        return code
     except OpacityError as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
         print(f"{PROG}: error: {message}", file=sys.stderr)
         return EXIT_USAGE
+    except CommandTimeLimit as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return EXIT_FAIL
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return interrupted_code()
     except BrokenPipeError:
         return EXIT_OK
     except Exception as exc:  # a bug, not bad input: one line, the traceback only on request
         if getattr(args, "verbose", False):
+            import traceback
+
             traceback.print_exc()
         text = " ".join(str(exc).split())[:500]
         print(f"{PROG}: internal error: {type(exc).__name__}: {text} (this is a bug; --verbose shows the traceback)",

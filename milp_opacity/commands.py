@@ -1,9 +1,10 @@
 """CLI commands beyond solve/check/info/methods: waypoints, export, compare; and the mission flags.
 
-Kept apart from :mod:`milp_opacity.cli` (which owns the exit-code contract, the parser and
-the entry point) so each stays small; the conventions are the same: one answer on
-stdout (or ``--out``, written atomically, checked before any work), everything else on
-stderr, bad input as one ``milp-opacity: error: ...`` line.
+Kept apart from :mod:`milp_opacity.cli` (the parser and the entry point) so each stays small;
+both build on :mod:`milp_opacity.cli_base` (exit codes, argument types, output files), so
+neither imports the other.  The conventions are the same: one answer on stdout (or
+``--out``, written atomically, checked before any work), everything else on stderr, bad
+input as one ``milp-opacity: error: ...`` line, ``--time-limit`` for the whole command.
 """
 
 from __future__ import annotations
@@ -11,9 +12,22 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
+from milp_opacity.cli_base import (
+    EXIT_FAIL,
+    EXIT_OK,
+    PROG,
+    UsageError,
+    check_out_path,
+    load_plan,
+    note,
+    periods_arg,
+    time_limit_arg,
+    warn,
+    within,
+    write_output,
+)
 from milp_opacity.errors import PlanError
 
 # ---------------------------------------------------------------------------
@@ -70,51 +84,42 @@ def other_instance_note(instance: Any, path: str) -> str | None:
             f"(hash {str(data['instance_hash'])[:12]}), {instance.name!r} has hash {mine[:12]}")
 
 
-def write_or_print(text: str, out: Path | None) -> None:
-    from milp_opacity.cli import UsageError, _atomic_write
-
-    if out is None:
-        sys.stdout.write(text)
-        return
-    try:
-        _atomic_write(out, text)
-    except OSError as exc:
-        raise UsageError(f"cannot write --out {str(out)!r}: {exc.strerror or exc}") from None
-
-
 # ---------------------------------------------------------------------------
 # waypoints
 
 
 def cmd_waypoints(args: argparse.Namespace) -> int:
     from milp_opacity.certify.checker import certify
-    from milp_opacity.cli import EXIT_FAIL, EXIT_OK, PROG, _check_out_path, _load_plan, _warn
     from milp_opacity.export.waypoints import to_csv, to_json, waypoints
 
-    out = _check_out_path(args.out, [args.file, args.plan])
-    instance = load_from_args(args)
-    plan = _load_plan(args.plan)
-    note = other_instance_note(instance, args.plan)
-    if note:
-        _warn(note)
-    if args.run == "xi" and plan.xi is None:
-        raise PlanError("the plan has no decoy run xi (an unconstrained plan?); use --run rho")
-    cert = certify(instance, plan, opacity=plan.xi is not None)
-    if not cert.ok:  # a robot gets only plans that hold on this instance
-        print(f"{PROG}: the plan fails certification on {instance.name}, no waypoints written: "
-              + "; ".join(f.message for f in cert.failures), file=sys.stderr)
-        return EXIT_FAIL
-    if args.format == "json":
-        text = to_json(instance, plan, periods=args.periods, run=args.run)
-    else:
-        text = to_csv(waypoints(instance, plan, periods=args.periods, run=args.run))
-    write_or_print(text, out)
+    out = check_out_path(args.out, args)
+    with within(args.deadline, args.time_limit):
+        instance = load_from_args(args)
+        plan = load_plan(args.plan)
+        other = other_instance_note(instance, args.plan)
+        if other:
+            warn(other)
+        if args.run == "xi" and plan.xi is None:
+            raise PlanError("the plan has no decoy run xi (an unconstrained plan?); use --run rho")
+        cert = certify(instance, plan, opacity=plan.xi is not None)
+        if not cert.ok:  # a robot gets only plans that hold on this instance
+            print(f"{PROG}: the plan fails certification on {instance.name}, no waypoints written: "
+                  + "; ".join(f.message for f in cert.failures), file=sys.stderr)
+            return EXIT_FAIL
+        if args.format == "json":
+            text = to_json(instance, plan, periods=args.periods, run=args.run)
+        else:
+            text = to_csv(waypoints(instance, plan, periods=args.periods, run=args.run))
+    write_output(text, out, args)
     return EXIT_OK
 
 
-def _finish(p: argparse.ArgumentParser, func: Any) -> None:
-    """The flags every command shares: the mission, -v/-q; and the function that runs it."""
+def _finish(p: argparse.ArgumentParser, func: Any, time_limit: bool = True) -> None:
+    """The flags every command shares: the mission, -v/-q, --time-limit; and the function that runs it."""
     add_mission_args(p)
+    if time_limit:
+        p.add_argument("--time-limit", "-t", type=time_limit_arg, metavar="S",
+                       help="give up (exit 1) after S seconds for the whole command")
     p.add_argument("--verbose", "-v", action="count", default=0, help="more detail on stderr")
     p.add_argument("--quiet", "-q", action="store_true", help="errors only on stderr")
     p.set_defaults(func=func)
@@ -122,14 +127,13 @@ def _finish(p: argparse.ArgumentParser, func: Any) -> None:
 
 def add_commands(sub: Any, common: Any) -> None:
     """Register waypoints, export and compare on the CLI's subparsers."""
-    from milp_opacity.cli import _positive_int
-
     p = sub.add_parser("waypoints", help="timed waypoints of a plan (prefix + N periods), CSV or JSON",
                        description="Timed waypoints (t, state, propositions, observable?, position) of a plan's "
                                    "run: the prefix and N periods of its loop. The plan is certified first.")
     p.add_argument("file", metavar="INSTANCE", help="instance file")
     p.add_argument("plan", metavar="RESULT.json", help="a result written by 'solve --out', or a plan file")
-    p.add_argument("--periods", "-n", type=_positive_int, default=1, metavar="N", help="periods of the loop (1)")
+    p.add_argument("--periods", "-n", type=periods_arg, default=1, metavar="N",
+                   help="periods of the loop (1; at most 1,000,000 waypoints in all)")
     p.add_argument("--format", "-f", choices=("csv", "json"), default="csv", help="output format (csv)")
     p.add_argument("--run", choices=("rho", "xi"), default="rho", help="the plan's run rho (default) or decoy xi")
     p.add_argument("--out", metavar="FILE", help="write to FILE (atomically) instead of stdout")
@@ -143,12 +147,13 @@ def add_commands(sub: Any, common: Any) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from milp_opacity.cli import EXIT_OK, _check_out_path
     from milp_opacity.export.automata import export_text
 
-    out = _check_out_path(args.out, [args.file])
-    instance = load_from_args(args)
-    write_or_print(export_text(instance, args.format, args.automaton, args.gamma), out)
+    out = check_out_path(args.out, args)
+    with within(args.deadline, args.time_limit):
+        instance = load_from_args(args)
+        text = export_text(instance, args.format, args.automaton, args.gamma)
+    write_output(text, out, args)
     return EXIT_OK
 
 
@@ -173,7 +178,6 @@ def add_export_command(sub: Any, common: Any) -> None:
 
 
 def _solver_list(text: str) -> list[str]:
-    from milp_opacity.cli import UsageError, _warn
     from milp_opacity.solvers.backends import BACKENDS, backend_available
 
     names = [s.strip() for s in text.split(",") if s.strip()]
@@ -185,18 +189,17 @@ def _solver_list(text: str) -> list[str]:
         if backend_available(s):
             present.append(s)
         else:
-            _warn(f"solver {s!r} is not available on this machine ({BACKENDS[s][1]}); its runs are left out")
+            warn(f"solver {s!r} is not available on this machine ({BACKENDS[s][1]}); its runs are left out")
     if not present:
         raise UsageError(f"none of the solvers {', '.join(names)} is available here")
     return present
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from milp_opacity.cli import EXIT_FAIL, EXIT_OK, _check_out_path, _progress
     from milp_opacity.compare import compare, disagreements, table, to_csv
     from milp_opacity.solvers.registry import method_options
 
-    out = _check_out_path(args.csv, list(args.files))
+    out = check_out_path(args.csv, args, "--csv")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
         method_options(m)  # an unknown method is named before any work
@@ -204,20 +207,18 @@ def cmd_compare(args: argparse.Namespace) -> int:
     formulations = [f.strip() for f in args.formulations.split(",")] if args.formulations else None
     instances = [(f, load_from_args(args, f)) for f in args.files]  # every file is checked before solving
     rows = compare(instances, methods=methods, solvers=solvers, formulations=formulations,
-                   time_limit=args.time_limit, on_run=lambda text: _progress(args, f"compare: {text}…"))
+                   time_limit=args.time_limit, on_run=lambda text: note(args, f"compare: {text}…"))
     print(table(rows), end="")
     notes = disagreements(rows)
     for n in notes:
         print(f"DISAGREEMENT: {n}")
     if out is not None:
-        write_or_print(to_csv(rows), out)
+        write_output(to_csv(rows), out, args, "--csv")
         print(f"{len(rows)} rows written to {out}")
     return EXIT_FAIL if notes or any(r.status == "error" for r in rows) else EXIT_OK
 
 
 def add_compare_command(sub: Any, common: Any) -> None:
-    from milp_opacity.cli import _positive_float
-
     p = sub.add_parser("compare", help="compare MILP backends, formulations and methods on your files",
                        description="Solve every FILE with every method × MILP backend × formulation and print "
                                    "a table (status, J, bound, gap, time, model size); --csv writes it too. "
@@ -228,6 +229,6 @@ def add_compare_command(sub: Any, common: Any) -> None:
     p.add_argument("--methods", default="milp", metavar="M,N", help="methods, comma-separated (milp)")
     p.add_argument("--formulations", default=None, metavar="F,G",
                    help="MILP formulations, comma-separated (default: the method's default)")
-    p.add_argument("--time-limit", "-t", type=_positive_float, metavar="S", help="time limit per run, seconds")
+    p.add_argument("--time-limit", "-t", type=time_limit_arg, metavar="S", help="time limit per run, seconds")
     p.add_argument("--csv", metavar="OUT.csv", help="also write the rows as CSV (atomically)")
-    _finish(p, cmd_compare)
+    _finish(p, cmd_compare, time_limit=False)

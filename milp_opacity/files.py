@@ -62,18 +62,10 @@ def read_text(path: Any, what: str, error: type[OpacityError]) -> str:
 
 
 def writable_file(value: Any) -> str | None:
-    """Why ``value`` cannot be written as a file (None: it can)."""
-    if isinstance(value, bytes) or not isinstance(value, (str, os.PathLike)) or not str(value).strip():
-        return f"{value!r} is not a file name"
-    p = Path(value)
-    parent = p.parent if str(p.parent) else Path(".")
-    if p.is_dir():
-        return f"{str(p)!r} is a directory; give a file name"
-    if not parent.is_dir():
-        return f"directory {str(parent)!r} does not exist"
-    if not os.access(parent, os.W_OK):
-        return f"directory {str(parent)!r} is not writable"
-    return None
+    """Why ``value`` cannot be written as a file (None: it can); see :func:`milp_opacity.outputs.output_problem`."""
+    from milp_opacity.outputs import output_problem
+
+    return output_problem(value)
 
 
 def check_writable(path: Any, what: str, error: type[OpacityError]) -> Path:

@@ -27,7 +27,7 @@ import contextvars
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from types import FrameType
 
@@ -47,9 +47,12 @@ class Deadline:
     at: float | None = None
 
     @classmethod
-    def after(cls, seconds: float | None) -> Deadline:
-        """The deadline ``seconds`` from now; ``None`` gives the unlimited deadline."""
-        return cls(None if seconds is None else time.monotonic() + float(seconds))
+    def after(cls, seconds: float | None, start: float | None = None) -> Deadline:
+        """The deadline ``seconds`` after ``start`` (a :func:`time.monotonic` reading; default now); ``None`` gives
+        the unlimited deadline.  Seconds saturate at :data:`MAX_SECONDS` (``inf`` included)."""
+        if seconds is None:
+            return cls(None)
+        return cls((time.monotonic() if start is None else start) + saturated(seconds))
 
     def left(self) -> float | None:
         """Seconds left (never negative), or ``None`` without a limit."""
@@ -75,6 +78,16 @@ class Deadline:
         return self if other.at is None or self.at <= other.at else other
 
 
+MAX_SECONDS = 1e7
+"""The longest time limit (about 116 days): a longer one, ``inf`` included, means this; every backend and the
+watchdog's timer take it (``1e10`` overflows the platform's ``time_t`` in ``setitimer``, GLPK's ``tmlim`` is an int)."""
+
+
+def saturated(seconds: float) -> float:
+    """``seconds`` capped at :data:`MAX_SECONDS` (the caller refuses NaN and negative values)."""
+    return min(float(seconds), MAX_SECONDS)
+
+
 NO_DEADLINE = Deadline()
 _CURRENT: contextvars.ContextVar[Deadline] = contextvars.ContextVar("milp_opacity_deadline", default=NO_DEADLINE)
 
@@ -95,7 +108,8 @@ def active(deadline: Deadline) -> Iterator[Deadline]:
         _CURRENT.reset(token)
 
 
-# ---- SIGINT: one path whatever the backend does with it ----------------------------------------
+# ---- SIGINT and SIGTERM: one path whatever the backend does with it ----------------------------
+STOP_SIGNALS: list[int] = []  # stop signals received since install_stop_handlers (never cleared by a guard)
 _INTERRUPTED = threading.Event()
 _GUARD_DEPTH = 0  # interrupt_guard nesting: the outermost one clears the flag on entry and exit
 _WATCHDOG_FIRED = threading.Event()
@@ -106,7 +120,7 @@ REPEAT_GRACE = 1.0  # seconds after a SIGINT during which another one is ignored
 def stop_if_interrupted() -> None:
     """Raise ``KeyboardInterrupt`` if a SIGINT arrived inside :func:`interrupt_guard` (even one a backend
     swallowed or turned into an error status), :class:`TimeLimitReached` if the :func:`watchdog` fired."""
-    if _INTERRUPTED.is_set():
+    if _INTERRUPTED.is_set() or STOP_SIGNALS:
         raise KeyboardInterrupt
     if _WATCHDOG_FIRED.is_set():
         raise TimeLimitReached(WATCHDOG_PHASE)
@@ -153,6 +167,11 @@ def interrupt_guard() -> Iterator[None]:
             _INTERRUPTED.clear()
 
 
+def watchdog_grace(left: float) -> float:
+    """How long past the deadline the :func:`watchdog` waits: 10 %, at least 0.5 s, at most 5 s."""
+    return min(5.0, max(0.5, 0.1 * left))
+
+
 @contextlib.contextmanager
 def watchdog(deadline: Deadline) -> Iterator[None]:
     """A safety net for code that never checks the deadline: past it (plus a grace of 10 %, at
@@ -176,10 +195,48 @@ def watchdog(deadline: Deadline) -> Iterator[None]:
 
     _WATCHDOG_FIRED.clear()
     signal.signal(signal.SIGALRM, fire)
-    signal.setitimer(signal.ITIMER_REAL, left + min(5.0, max(0.5, 0.1 * left)))
+    signal.setitimer(signal.ITIMER_REAL, min(MAX_SECONDS, left + watchdog_grace(left)))
     try:
         yield
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, signal.SIG_DFL)
         _WATCHDOG_FIRED.clear()
+
+
+def install_stop_handlers() -> Callable[[], None]:
+    """SIGINT and SIGTERM both raise ``KeyboardInterrupt`` and are remembered for the whole command.
+
+    The command line installs this first thing, before its heavy imports: a signal at any
+    moment then ends in its own exit code, never a traceback, and one that an import or a
+    backend swallows is raised again by the next :func:`stop_if_interrupted` (the CLI also
+    checks :func:`stop_signal` before it writes ``--out``).  A repeated signal within
+    :data:`REPEAT_GRACE` seconds is ignored so that clean-up finishes.  Returns the function that
+    restores the previous handlers (and forgets the signals); a no-op outside the main thread.
+    """
+    STOP_SIGNALS.clear()
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    first: list[float] = []
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if first and time.monotonic() - first[0] < REPEAT_GRACE:
+            return
+        first[:] = [time.monotonic()]
+        STOP_SIGNALS.append(signum)
+        raise KeyboardInterrupt
+
+    saved = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)
+             if signal.getsignal(s) is not signal.SIG_IGN}  # nohup / a background job keep ignoring them
+
+    def restore() -> None:
+        for s, h in saved.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+        STOP_SIGNALS.clear()
+
+    return restore
+
+
+def stop_signal() -> int | None:
+    """The first SIGINT/SIGTERM received since :func:`install_stop_handlers` (None: none)."""
+    return STOP_SIGNALS[0] if STOP_SIGNALS else None

@@ -274,7 +274,8 @@ def test_crash_traceback_only_with_verbose(fakes: list[dict[str, Any]], capsys: 
 def test_solver_and_time_limit_are_mapped(fakes: list[dict[str, Any]], capsys: pytest.CaptureFixture[str]) -> None:
     rc, out, err = run(capsys, "solve", CASE, "-m", "fake", "--solver", "cbc", "--time-limit", "2.5")
     assert rc == 0
-    assert fakes[-1]["solver"] == "cbc" and fakes[-1]["time_limit"] == 2.5
+    assert fakes[-1]["solver"] == "cbc"
+    assert 2.0 < fakes[-1]["time_limit"] <= 2.5  # what is left of the command's limit: loading counts against it
     assert "solving case_study with fake (cbc)" in err
     rc, out, err = run(capsys, "solve", CASE, "-m", "plain", "--solver", "cbc", "--time-limit", "2")
     assert rc == 0 and fakes[-1] == {"depth": 3}

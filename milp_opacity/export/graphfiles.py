@@ -70,15 +70,16 @@ def node_link(instance: Instance) -> dict[str, Any]:
 
 
 def write_graphml(instance: Instance, path: str | Path) -> None:
-    from milp_opacity.solvers.result import _atomic_write
+    from milp_opacity.outputs import atomic_write
 
-    _atomic_write(Path(path), graphml_text(instance))
+    atomic_write(path, graphml_text(instance), what="the GraphML file", error=InstanceFileError)
 
 
 def write_node_link(instance: Instance, path: str | Path) -> None:
-    from milp_opacity.solvers.result import _atomic_write
+    from milp_opacity.outputs import atomic_write
 
-    _atomic_write(Path(path), json.dumps(node_link(instance), indent=2) + "\n")
+    atomic_write(path, json.dumps(node_link(instance), indent=2) + "\n", what="the node-link file",
+                 error=InstanceFileError)
 
 
 # ---- reading ---------------------------------------------------------------------------

@@ -25,6 +25,7 @@ from milp_opacity.solvers.result import Plan
 from milp_opacity.ts.annotations import plain
 from milp_opacity.ts.instance import Instance
 
+MAX_WAYPOINTS = 1_000_000  # rows of one schedule: far beyond any robot's plan, and a few hundred MB at most
 COLUMNS = ("t", "state", "node", "propositions", "observed", "observable", "phase", "lap", "x", "y", "z")
 
 
@@ -74,6 +75,10 @@ def waypoints(instance: Instance, plan: Plan | Lasso, *, periods: int = 1, run: 
     if problems:
         raise PlanError("; ".join(problems))
     lasso = canonical(lasso)  # primitive loop: one lap = one period
+    most = max(1, (MAX_WAYPOINTS - len(lasso.prefix) - 1) // len(lasso.loop))
+    if periods > most:  # refused before a row is built: 10^8 periods would exhaust memory
+        raise PlanError(f"periods={periods}: at most {MAX_WAYPOINTS:,} waypoints are written, so periods must be "
+                        f"between 1 and {most:,} for this run (a loop of {len(lasso.loop)} states)")
 
     def row(t: int, q: str, phase: str, lap: int | None) -> Waypoint:
         return Waypoint(t, q, instance.node(q), tuple(sorted(instance.label(q))), tuple(sorted(instance.observed(q))),

@@ -10,13 +10,12 @@ CPLEX LP with symbolic names (every solver's ``--lp``/LP reader).  Written atomi
 
 from __future__ import annotations
 
-import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from milp_opacity.errors import OptionError
-from milp_opacity.runs.plan import _atomic_write
+from milp_opacity.outputs import atomic_write, output_problem
 
 
 def check_model_path(path: str | None) -> None:
@@ -24,13 +23,9 @@ def check_model_path(path: str | None) -> None:
     if path is None:
         return
     p = Path(path)
-    if p.is_dir():
-        raise OptionError(f"write_model={path!r} is a directory; give a file name ending in .lp or .mps")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise OptionError(f"write_model={path!r}: directory {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise OptionError(f"write_model={path!r}: directory {str(parent)!r} is not writable")
+    why = output_problem(p)  # a directory, a FIFO or /dev/null is never replaced by the model
+    if why:
+        raise OptionError(f"write_model={path!r}: {why}")
     if p.suffix.lower() not in (".lp", ".mps"):
         raise OptionError(f"write_model={path!r}: the file name must end in .lp (CPLEX LP) or .mps (MPS)")
 
@@ -53,7 +48,7 @@ def write_model_file(model: Any, path: str, header: str) -> None:
         body = raw.read_text()
     mark = "*" if mps else "\\"
     lines = [f"{mark} {line}" for line in _wrap(header)]
-    _atomic_write(p, "\n".join(lines) + "\n" + body)
+    atomic_write(p, "\n".join(lines) + "\n" + body, what=f"write_model={path!r}", error=OptionError)
 
 
 def model_size(m: Any) -> dict[str, int]:

@@ -103,9 +103,10 @@ class Plan:
         )
 
     def save(self, path: str | Path) -> None:
-        from milp_opacity.files import check_writable
+        """Write the plan as JSON, atomically (:func:`milp_opacity.outputs.atomic_write`)."""
+        from milp_opacity.outputs import atomic_write
 
-        _atomic_write(check_writable(path, "the plan file", PlanError), json.dumps(self.to_dict(), indent=2) + "\n")
+        atomic_write(path, json.dumps(self.to_dict(), indent=2) + "\n", what="the plan file", error=PlanError)
 
     @classmethod
     def load(cls, path: str | Path) -> Plan:
@@ -125,21 +126,6 @@ class Plan:
         obs = self.observation
         lines.append("observation = " + ("{" + ", ".join(sorted(obs)) + "}" if isinstance(obs, frozenset) else str(obs)))
         return "\n".join(lines)
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    """Write all or nothing: a unique temporary file in the same folder, renamed into place."""
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _is_count(x: Any) -> bool:

@@ -107,19 +107,23 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
                             "(see milp_opacity.load_instance / Instance.from_networkx)")
     if method is not None and not isinstance(method, str):
         raise UnknownMethodError(f"method must be a name such as {DEFAULT_METHOD!r}, got {method!r}")
+    t0, start = time.perf_counter(), time.monotonic()  # the call's clock: loading the method's modules counts
     chosen_by_default = method is None
     if method is None:
         method = default_method_for(instance)
     fn = _load(method)
     specs = method_option_specs(method)
     options = validate_options(method, specs, options)
-    t0 = time.perf_counter()
-    deadline = limits.Deadline.after(options.get("time_limit"))
-    result = _solve_scaled(instance, method, fn, specs, options, deadline)
+    if options.get("time_limit") is not None:  # 1e10 s overflows timers and backends: saturate
+        options["time_limit"] = limits.saturated(options["time_limit"])
+    deadline = limits.Deadline.after(options.get("time_limit"), start=start)
+    run_options = dict(options)
+    if deadline.at is not None:  # the method's own clock starts now: give it what is left of the call's limit
+        run_options["time_limit"] = max(1e-3, deadline.left() or 0.0)
+    result = _solve_scaled(instance, method, fn, specs, run_options, deadline, options.get("time_limit"))
     if chosen_by_default and method != DEFAULT_METHOD:
         result.message = (f"method {method!r} chosen by default: 'milp' encodes the set observation model and "
                           f"this instance uses {instance.observation!r}" + ("; " + result.message if result.message else ""))
-    result.wall_time = time.perf_counter() - t0
     result.stamp(instance)
     if result.plan is not None and certify_plan:
         _certify(instance, method, result)
@@ -131,6 +135,7 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
         except (OpacityError, limits.TimeLimitReached):
             pass
     _settle_bounds(result)
+    result.wall_time = time.perf_counter() - t0  # the whole call, certificate and J* included, interrupted or not
     return result
 
 
@@ -149,7 +154,7 @@ def _settle_bounds(result: Result) -> None:
 
 
 def _solve_scaled(instance: Instance, method: str, fn: Callable[..., Result], specs: dict[str, OptionSpec],
-                  options: dict[str, Any], deadline: limits.Deadline) -> Result:
+                  options: dict[str, Any], deadline: limits.Deadline, limit: float | None = None) -> Result:
     """Run the method on the instance with weights divided by their gcd, within ``deadline``; original units back."""
     g = weight_gcd(instance)
     target = scaled_instance(instance, g) if g > 1 else instance
@@ -161,7 +166,7 @@ def _solve_scaled(instance: Instance, method: str, fn: Callable[..., Result], sp
         except limits.TimeLimitReached as stop:  # a phase with no incumbent to offer (automaton, product, ...)
             result = Result(method=method, status=Status.UNKNOWN, termination=Termination.TIME_LIMIT,
                             stats={"stopped_in": stop.phase},
-                            message=f"time limit {options.get('time_limit')} s reached during {stop.phase}")
+                            message=f"time limit {limit} s reached during {stop.phase}")
         except KeyboardInterrupt:  # SIGINT where the method keeps no incumbent
             result = Result(method=method, status=Status.UNKNOWN, termination=Termination.INTERRUPTED,
                             message="interrupted (SIGINT) before a plan or a proof")

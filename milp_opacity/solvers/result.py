@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from milp_opacity.errors import PlanError
-from milp_opacity.runs.plan import Plan, _atomic_write, _num, _unnum
+from milp_opacity.runs.plan import Plan, _num, _unnum
 
 __all__ = ["Plan", "Result", "Status", "Termination"]  # Plan lives in runs/plan.py; re-exported here
 
@@ -195,9 +195,9 @@ class Result:
             raise PlanError(f"not a saved Result: malformed {type(exc).__name__}: {str(exc)[:200]}") from None
 
     def save(self, path: str | Path) -> None:
-        from milp_opacity.files import check_writable
+        from milp_opacity.outputs import atomic_write
 
-        _atomic_write(check_writable(path, "the result file", PlanError), json.dumps(self.to_dict(), indent=2) + "\n")
+        atomic_write(path, json.dumps(self.to_dict(), indent=2) + "\n", what="the result file", error=PlanError)
 
     @classmethod
     def load(cls, path: str | Path) -> Result:

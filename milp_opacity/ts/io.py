@@ -138,7 +138,7 @@ _Dumper.add_representer(str, _str)
 
 def save_instance(instance: Instance, path: str | Path) -> None:
     """Write YAML (``.yaml``/``.yml``), JSON (``.json``) or GraphML (``.graphml``); all or nothing."""
-    from milp_opacity.solvers.result import _atomic_write
+    from milp_opacity.outputs import atomic_write
 
     if not isinstance(instance, Instance):
         raise InstanceError(f"save_instance needs an Instance, got {type(instance).__name__}")
@@ -156,4 +156,4 @@ def save_instance(instance: Instance, path: str | Path) -> None:
         text = json.dumps(d, indent=2) + "\n"
     else:
         text = yaml.dump(d, Dumper=_Dumper, sort_keys=False, default_flow_style=None, allow_unicode=True)
-    _atomic_write(p, text)
+    atomic_write(p, text, what="the instance file", error=InstanceFileError)
