@@ -14,6 +14,7 @@ import sys
 import types
 from typing import Any
 
+from milp_opacity import early_signals  # noqa: F401 - first: the command line's start-up signals
 from milp_opacity.errors import (
     FormulaError,
     InstanceError,

@@ -124,25 +124,33 @@ def _solve_options(args: argparse.Namespace, instance: Any) -> tuple[dict[str, A
 def cmd_solve(args: argparse.Namespace) -> int:
     from milp_opacity.commands import load_from_args
     from milp_opacity.limits import stop_signal
-    from milp_opacity.solvers.result import Status, Termination
+    from milp_opacity.solvers.result import Result, Status, Termination
 
     out = check_out_path(args.out, args)
-    with within(args.deadline, args.time_limit):  # loading counts against --time-limit
-        instance = load_from_args(args)  # bad input is reported first, whatever the method
-        options, legal = _solve_options(args, instance)
-    if options.get("time_limit") is not None and args.deadline.at is not None:
-        options["time_limit"] = time_left(args.deadline, args.time_limit, "loading")  # the rest goes to the solve
-    backend = options.get("solver", legal.get("solver"))
-    note(args, f"solving {instance.name} with {args.method} ({backend})…" if backend else
-         f"solving {instance.name} with {args.method}…")
-    result = _solve_with_progress(args, instance, args.method, options)
+    instance = None
+    try:
+        with within(args.deadline, args.time_limit):  # loading counts against --time-limit
+            instance = load_from_args(args)  # bad input is reported first, whatever the method
+            options, legal = _solve_options(args, instance)
+        if options.get("time_limit") is not None and args.deadline.at is not None:
+            options["time_limit"] = time_left(args.deadline, args.time_limit, "loading")  # the rest: the solve's
+    except CommandTimeLimit as stop:  # no time left to solve: still a result (unknown, time_limit)
+        result = Result(method=args.method or "-", status=Status.UNKNOWN, termination=Termination.TIME_LIMIT,
+                        stats={"stopped_in": stop.phase}, message=str(stop),
+                        wall_time=time.monotonic() - args.deadline_start)
+    else:
+        backend = options.get("solver", legal.get("solver"))
+        note(args, f"solving {instance.name} with {args.method} ({backend})…" if backend else
+             f"solving {instance.name} with {args.method}…")
+        result = _solve_with_progress(args, instance, args.method, options)
 
     if args.verbose and result.log:
         print(result.log, file=sys.stderr)
     if args.json:
         sys.stdout.write(dumps(result.to_dict()))
     else:
-        print(f"instance: {instance.name} ({instance.num_states} states, {instance.num_edges} edges) from {args.file}")
+        print(f"instance: {instance.name} ({instance.num_states} states, {instance.num_edges} edges) from {args.file}"
+              if instance is not None else f"instance: not loaded in time from {args.file}")
         print(result.summary())
         if args.verbose and result.certificate is not None:
             print("recomputed: " + json.dumps(result.certificate.to_dict()["computed"], default=jsonable))
@@ -331,12 +339,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     The SIGINT/SIGTERM handlers come first, before the parser and the heavy imports it pulls in, so that
     a signal at any moment ends in 130/143 and one line, never a traceback.
     """
-    from milp_opacity.limits import install_stop_handlers
+    from milp_opacity.limits import install_stop_handlers, stop_if_interrupted
 
     restore = install_stop_handlers()
     try:
         started = time.monotonic()  # the command's clock: --time-limit counts from here
         try:
+            stop_if_interrupted()  # a signal recorded during the start-up imports
             return _run(argv, started)
         except KeyboardInterrupt:  # while parsing, or while reporting another outcome
             sys.stderr.write(f"{PROG}: interrupted\n")
@@ -353,6 +362,7 @@ def _run(argv: Sequence[str] | None, started: float) -> int:
     args = parser.parse_args(argv)  # usage errors: one line, exit 2 (_Parser.error)
     if args.command != "compare":  # compare's --time-limit is per run
         args.deadline = Deadline.after(getattr(args, "time_limit", None), start=started)
+        args.deadline_start = started
     from milp_opacity.logsetup import configured
 
     try:

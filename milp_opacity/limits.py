@@ -213,7 +213,10 @@ def install_stop_handlers() -> Callable[[], None]:
     checks :func:`stop_signal` before it writes ``--out``).  A repeated signal within
     :data:`REPEAT_GRACE` seconds is ignored so that clean-up finishes.  Returns the function that
     restores the previous handlers (and forgets the signals); a no-op outside the main thread.
+    A signal :mod:`milp_opacity.early_signals` recorded during start-up counts as received now.
     """
+    from milp_opacity import early_signals
+
     STOP_SIGNALS.clear()
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
@@ -228,6 +231,13 @@ def install_stop_handlers() -> Callable[[], None]:
 
     saved = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)
              if signal.getsignal(s) is not signal.SIG_IGN}  # nohup / a background job keep ignoring them
+    for s in (signal.SIGINT, signal.SIGTERM):
+        if saved.get(s) is early_signals.record:  # the command line's start-up: nothing to go back to
+            saved[s] = signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL
+    if early_signals.PENDING:  # a signal during the start-up imports: the caller's stop_if_interrupted() stops
+        first[:] = [time.monotonic()]
+        STOP_SIGNALS.append(early_signals.PENDING[0])
+        early_signals.PENDING.clear()
 
     def restore() -> None:
         for s, h in saved.items():
