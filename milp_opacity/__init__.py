@@ -12,7 +12,6 @@ from __future__ import annotations
 import importlib
 import sys
 import types
-from typing import Any
 
 from milp_opacity import early_signals  # noqa: F401 - first: the command line's start-up signals
 from milp_opacity.errors import (
@@ -41,7 +40,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'milp_opacity' has no attribute {name!r}")
@@ -59,11 +58,11 @@ class _Package(types.ModuleType):
     importing ``milp_opacity.certify.checker`` would otherwise bind in its place."""
 
     @property
-    def certify(self) -> Any:
+    def certify(self) -> object:
         return __getattr__("certify")
 
     @certify.setter
-    def certify(self, value: Any) -> None:
+    def certify(self, value: object) -> None:
         pass  # the import system binding the subpackage: it stays in sys.modules
 
 

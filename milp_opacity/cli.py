@@ -37,6 +37,7 @@ from milp_opacity.cli_base import (
     check_out_path,
     dumps,
     exit_code,
+    forget_handled_interrupt,
     interrupted_code,
     jsonable,
     load_plan,
@@ -342,16 +343,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     from milp_opacity.limits import install_stop_handlers, stop_if_interrupted
 
     restore = install_stop_handlers()
+    code = EXIT_INTERNAL
     try:
         started = time.monotonic()  # the command's clock: --time-limit counts from here
         try:
             stop_if_interrupted()  # a signal recorded during the start-up imports
-            return _run(argv, started)
+            code = _run(argv, started)
         except KeyboardInterrupt:  # while parsing, or while reporting another outcome
             sys.stderr.write(f"{PROG}: interrupted\n")
-            return interrupted_code()
+            code = interrupted_code()
+        return code
     finally:
         restore()
+        if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+            forget_handled_interrupt()
 
 
 def _run(argv: Sequence[str] | None, started: float) -> int:

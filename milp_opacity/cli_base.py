@@ -57,6 +57,22 @@ def interrupted_code() -> int:
     return EXIT_TERMINATED if limits.stop_signal() == signal.SIGTERM else EXIT_INTERRUPTED
 
 
+def forget_handled_interrupt() -> None:
+    """Tell CPython that the interrupt was handled, so the exit code stays 130/143.
+
+    CPython marks a ``KeyboardInterrupt`` that leaves code an extension module runs through
+    ``PyRun_String`` during its import (seen with Ctrl-C while numpy/Pyomo load) as unhandled,
+    and at exit kills itself with SIGINT (exit status -2) although ``main()`` caught it and
+    returned.  Best effort: other interpreters have no such flag.
+    """
+    try:
+        import ctypes
+
+        ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt").value = 0
+    except (ImportError, AttributeError, ValueError, OSError):
+        pass
+
+
 def warn(text: str) -> None:
     sys.stderr.write(f"{PROG}: warning: {text}\n")
     sys.stderr.flush()
