@@ -167,6 +167,18 @@ def interrupt_guard() -> Iterator[None]:
             _INTERRUPTED.clear()
 
 
+IMPORT_RETRY = 0.1  # seconds: the watchdog waits for an import in progress to finish
+
+
+def importing(frame: FrameType | None) -> bool:
+    """Is ``frame`` (or a caller) running an import?"""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib._bootstrap"):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def watchdog_grace(left: float) -> float:
     """How long past the deadline the :func:`watchdog` waits: 10 %, at least 0.5 s, at most 5 s."""
     return min(5.0, max(0.5, 0.1 * left))
@@ -190,6 +202,9 @@ def watchdog(deadline: Deadline) -> Iterator[None]:
         return
 
     def fire(signum: int, frame: FrameType | None) -> None:
+        if importing(frame):  # an import cut in half leaves a broken module that `except Exception` may hide
+            signal.setitimer(signal.ITIMER_REAL, IMPORT_RETRY)
+            return
         _WATCHDOG_FIRED.set()
         raise TimeLimitReached(WATCHDOG_PHASE)
 

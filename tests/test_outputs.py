@@ -372,3 +372,13 @@ def test_solve_time_limit_counts_start_up(tmp_path: Path) -> None:
 def test_errors_module_is_the_root(tmp_path: Path) -> None:
     with pytest.raises(OpacityError):
         outputs.check_output(tmp_path, "the file", OpacityError)
+
+
+def test_the_watchdog_never_cuts_an_import_in_half(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "slow_module_for_the_watchdog.py").write_text("import time\ntime.sleep(0.9)\nDONE = True\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(limits.TimeLimitReached):
+        with limits.watchdog(limits.Deadline.after(0.05)):  # fires at 0.55 s, inside the import
+            import slow_module_for_the_watchdog  # noqa: F401
+            time.sleep(3)
+    assert sys.modules["slow_module_for_the_watchdog"].DONE  # a broken half-module some `except Exception` hides
