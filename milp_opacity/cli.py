@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from milp_opacity.cli_base import (
+    DEFAULT_METHOD,
     EXIT_FAIL,
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
@@ -125,8 +126,6 @@ def _solve_options(args: argparse.Namespace, instance: Any) -> tuple[dict[str, A
 def cmd_solve(args: argparse.Namespace) -> int:
     from milp_opacity.commands import load_from_args
     from milp_opacity.limits import stop_signal
-    from milp_opacity.solvers.result import Result, Status, Termination
-
     out = check_out_path(args.out, args)
     instance = None
     try:
@@ -136,6 +135,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         if options.get("time_limit") is not None and args.deadline.at is not None:
             options["time_limit"] = time_left(args.deadline, args.time_limit, "loading")  # the rest: the solve's
     except CommandTimeLimit as stop:  # no time left to solve: still a result (unknown, time_limit)
+        from milp_opacity.solvers.result import Result, Status, Termination
+
         result = Result(method=args.method or "-", status=Status.UNKNOWN, termination=Termination.TIME_LIMIT,
                         stats={"stopped_in": stop.phase}, message=str(stop),
                         wall_time=time.monotonic() - args.deadline_start)
@@ -144,6 +145,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         note(args, f"solving {instance.name} with {args.method} ({backend})…" if backend else
              f"solving {instance.name} with {args.method}…")
         result = _solve_with_progress(args, instance, args.method, options)
+    from milp_opacity.solvers.result import Status, Termination
 
     if args.verbose and result.log:
         print(result.log, file=sys.stderr)
@@ -260,7 +262,6 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from milp_opacity import __version__
     from milp_opacity.commands import add_commands, add_mission_args
-    from milp_opacity.solvers.registry import DEFAULT_METHOD
 
     parser = _Parser(
         prog=PROG,

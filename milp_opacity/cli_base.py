@@ -24,6 +24,7 @@ from milp_opacity.errors import OpacityError
 PROG = "milp-opacity"
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_BOUNDED, EXIT_FEASIBLE, EXIT_INTERRUPTED, EXIT_TERMINATED = 4, 5, 130, 143
+DEFAULT_METHOD = "milp"  # solvers.registry.DEFAULT_METHOD, named here so the parser imports no solver (tested)
 MAX_PERIODS = 1_000_000  # --periods: the waypoints' own cap (export/waypoints.py) narrows it per plan
 
 
@@ -190,11 +191,13 @@ def within(deadline: limits.Deadline, seconds: float | None) -> Iterator[None]:
         yield
         return
     try:
-        with limits.active(deadline), limits.watchdog(deadline):
+        with limits.active(deadline), limits.watchdog(deadline, cut_imports=True):
             deadline.check("start-up")
             yield
     except limits.TimeLimitReached as stop:
         raise CommandTimeLimit(seconds or 0.0, stop.phase) from None
+    except limits.ImportCut:  # the command ends now: a half-imported module is never used
+        raise CommandTimeLimit(seconds or 0.0, "start-up (loading modules)") from None
 
 
 def time_left(deadline: limits.Deadline, seconds: float | None, phase: str) -> float | None:

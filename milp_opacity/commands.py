@@ -158,7 +158,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def add_export_command(sub: Any, common: Any) -> None:
-    from milp_opacity.export.automata import AUTOMATA, FORMATS
+    from milp_opacity.export.names import AUTOMATA, FORMATS
 
     p = sub.add_parser("export", help="the instance as YAML/JSON/GraphML/node-link, or its automata in HOA",
                        description="Write the instance in another format, or (--format hoa) the Büchi automata "

@@ -184,11 +184,19 @@ def watchdog_grace(left: float) -> float:
     return min(5.0, max(0.5, 0.1 * left))
 
 
+class ImportCut(BaseException):  # noqa: N818 - a stop nothing may swallow, not an error
+    """The :func:`watchdog` of a whole command (``cut_imports=True``) stopped an import half-way: the process ends."""
+
+
 @contextlib.contextmanager
-def watchdog(deadline: Deadline) -> Iterator[None]:
+def watchdog(deadline: Deadline, cut_imports: bool = False) -> Iterator[None]:
     """A safety net for code that never checks the deadline: past it (plus a grace of 10 %, at
     least 0.5 s, at most 5 s) :class:`TimeLimitReached` is raised in the main thread, as a SIGINT
     raises ``KeyboardInterrupt``.
+
+    An import in progress is never cut by it (a half-imported module, hidden by some
+    ``except Exception``, breaks later code): the watchdog waits for it, or, with
+    ``cut_imports`` (a command that ends at once when it fires), raises :class:`ImportCut`.
 
     Uses ``SIGALRM``, so only in the main thread, and only when no one else uses it (no
     handler installed, no timer running).  Like an interrupt, a watchdog stop a backend
@@ -203,6 +211,9 @@ def watchdog(deadline: Deadline) -> Iterator[None]:
 
     def fire(signum: int, frame: FrameType | None) -> None:
         if importing(frame):  # an import cut in half leaves a broken module that `except Exception` may hide
+            if cut_imports:
+                _WATCHDOG_FIRED.set()
+                raise ImportCut
             signal.setitimer(signal.ITIMER_REAL, IMPORT_RETRY)
             return
         _WATCHDOG_FIRED.set()

@@ -382,3 +382,14 @@ def test_the_watchdog_never_cuts_an_import_in_half(tmp_path: Path, monkeypatch: 
             import slow_module_for_the_watchdog  # noqa: F401
             time.sleep(3)
     assert sys.modules["slow_module_for_the_watchdog"].DONE  # a broken half-module some `except Exception` hides
+
+
+def test_the_parser_imports_no_heavy_module_and_names_the_default_method() -> None:
+    from milp_opacity.cli_base import DEFAULT_METHOD
+    from milp_opacity.solvers.registry import DEFAULT_METHOD as REGISTRY_DEFAULT
+
+    assert DEFAULT_METHOD == REGISTRY_DEFAULT
+    code = ("import sys; from milp_opacity.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('spot', 'pyomo', 'networkx', 'numpy', 'scipy') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert proc.stdout.strip() == "[]", proc.stdout + proc.stderr  # the heavy imports come under --time-limit

@@ -20,11 +20,9 @@ from spot import buddy
 
 from milp_opacity.buchi.translate import buchi
 from milp_opacity.errors import InstanceError
+from milp_opacity.export.names import AUTOMATA, FORMATS  # noqa: F401 - FORMATS: re-exported
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.ts.instance import Instance
-
-AUTOMATA = ("phi", "mission", "decoy", "product", "decoy-product")
-FORMATS = ("yaml", "json", "graphml", "node-link", "hoa")
 
 
 def _mission_text(instance: Instance, which: str, gamma: str | None) -> str:
