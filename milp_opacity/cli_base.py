@@ -190,8 +190,10 @@ def within(deadline: limits.Deadline, seconds: float | None) -> Iterator[None]:
     if deadline.at is None:
         yield
         return
-    try:
-        with limits.active(deadline), limits.watchdog(deadline, cut_imports=True):
+    from milp_opacity.early_signals import COMMAND_LINE
+
+    try:  # an import is cut only in a process that ends with the command (not in tests or notebooks)
+        with limits.active(deadline), limits.watchdog(deadline, cut_imports=COMMAND_LINE):
             deadline.check("start-up")
             yield
     except limits.TimeLimitReached as stop:

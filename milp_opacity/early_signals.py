@@ -37,8 +37,10 @@ def is_command_line(argv0: str, orig_argv: list[str]) -> bool:
     return False
 
 
-if (sys.argv and is_command_line(sys.argv[0], list(getattr(sys, "orig_argv", [])))
-        and threading.current_thread() is threading.main_thread()):
+COMMAND_LINE = bool(sys.argv) and is_command_line(sys.argv[0], list(getattr(sys, "orig_argv", [])))
+"""The process is the command: it ends when ``main()`` returns (so a cut import can never be reused)."""
+
+if COMMAND_LINE and threading.current_thread() is threading.main_thread():
     for _s in (signal.SIGINT, signal.SIGTERM):
         if signal.getsignal(_s) is not signal.SIG_IGN:
             signal.signal(_s, record)

@@ -393,3 +393,11 @@ def test_the_parser_imports_no_heavy_module_and_names_the_default_method() -> No
             "print(sorted(m for m in ('spot', 'pyomo', 'networkx', 'numpy', 'scipy') if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.stdout.strip() == "[]", proc.stdout + proc.stderr  # the heavy imports come under --time-limit
+
+
+@pytest.mark.slow
+def test_a_command_that_runs_out_of_time_in_process_leaves_no_broken_module() -> None:
+    code = (f"from milp_opacity.cli import main; a = main(['solve', {CASE!r}, '-q', '--time-limit', '0.2']); "
+            f"b = main(['solve', {CASE!r}, '-q']); print('codes', a, b)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert "codes 1 0" in proc.stdout, proc.stdout[-2000:] + proc.stderr[-2000:]  # imports are never cut in-process
