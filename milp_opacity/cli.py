@@ -156,6 +156,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
         note(args, f"solving {instance.name} with {args.method} ({backend})…" if backend else
              f"solving {instance.name} with {args.method}…")
         result = _solve_with_progress(args, instance, args.method, options)
+        solve_limit = options.get("time_limit")
+        if (args.time_limit is not None and solve_limit is not None and solve_limit < args.time_limit
+                and result.message and result.termination.value == "time_limit"):
+            result.message += (f" (--time-limit {args.time_limit:g} s is the whole command's: loading took "
+                               f"{args.time_limit - solve_limit:.2f} s of it)")
     from milp_opacity.solvers.result import Status, Termination
 
     if args.verbose and result.log:

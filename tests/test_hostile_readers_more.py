@@ -273,6 +273,12 @@ def test_misspelt_keywords_are_the_packages_error_listing_the_legal_ones(case_st
     plan = mo.solve(case_study).plan
     with pytest.raises(mo.PlanError, match=r"waypoints: unknown keyword 'period' \(did you mean 'periods'"):
         mo.waypoints(case_study, plan, period=2)
+    with pytest.raises(mo.PlanError, match=r"certify: unknown keyword 'opactiy' \(did you mean 'opacity'"):
+        mo.certify(case_study, plan, opactiy=False)
+    with pytest.raises(mo.InstanceError, match=r"from_networkx: unknown keyword 'missoin'"):
+        mo.Instance.from_networkx(_graph(), initial="a", missoin="GF u", optimize="u", observable=[])
+    with pytest.raises(mo.InstanceError, match=r"from_networkx needs formula, observable \(keywords: "):
+        mo.Instance.from_networkx(_graph(), initial="a", optimize="u")
 
 
 def test_the_constructor_checks_its_keywords_by_name() -> None:

@@ -88,13 +88,17 @@ class Certificate:
         return "certificate: FAILED\n" + "\n".join(f"  - [{f.condition}] {f.message}" for f in self.failures)
 
 
-def certify(instance: Instance, plan: Plan, *, opacity: bool | None = None) -> Certificate:
+def certify(instance: Instance, plan: Plan, *, opacity: bool | None = None, **unknown: Any) -> Certificate:
     """Recompute everything about ``plan`` and list the opacity conditions it fails.
 
     ``opacity=False`` checks only the run ``rho`` (for the unconstrained planner);
     by default opacity is checked whenever the plan carries a decoy and always
     required otherwise.
     """
+    if unknown:
+        from milp_opacity.keywords import check_keywords
+
+        check_keywords("certify", unknown, ("opacity",), PlanError)
     if not isinstance(instance, Instance):
         raise InstanceError(f"certify needs an Instance, got {type(instance).__name__}")
     if not isinstance(plan, Plan):

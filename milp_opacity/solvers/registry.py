@@ -163,15 +163,16 @@ def _solve_scaled(instance: Instance, target: Instance, g: int, method: str, fn:
     the answer in the original units."""
     if g > 1:
         options = scale_options(options, [k for k, spec in specs.items() if spec.unit == "time"], g)
+    shown = "none" if limit is None else f"{round(limit, 2):g}"
     with limits.active(deadline), limits.interrupt_guard(), limits.watchdog(deadline):
         try:
             result = fn(target, **options)
         except limits.TimeLimitReached as stop:  # a phase with no incumbent to offer (automaton, product, ...)
             result = Result(method=method, status=Status.UNKNOWN, termination=Termination(limits.stop_termination(stop)),
                             stats={"stopped_in": stop.phase},
-                            message=(f"a build budget refused a model during {stop.phase} (time limit {limit} s)"
+                            message=(f"a build budget refused a model during {stop.phase} (time limit {shown} s)"
                                      if isinstance(stop, limits.BudgetRefused)
-                                     else f"time limit {limit} s reached during {stop.phase}"))
+                                     else f"time limit {shown} s reached during {stop.phase}"))
         except KeyboardInterrupt:  # SIGINT where the method keeps no incumbent
             result = Result(method=method, status=Status.UNKNOWN, termination=Termination.INTERRUPTED,
                             message="interrupted (SIGINT) before a plan or a proof")

@@ -202,7 +202,8 @@ class Instance(InstanceChecks):
         return g
 
     @classmethod
-    def from_networkx(cls, graph: nx.Graph, *, initial: Any, formula: str, optimize: str, observable: Iterable[str],
+    def from_networkx(cls, graph: nx.Graph, *, initial: Any = None, formula: str | None = None,
+                      optimize: str | None = None, observable: Iterable[str] | None = None,
                       **options: Any) -> Instance:
         """Build an instance from a networkx graph (see :func:`milp_opacity.ts.graphs.networkx_fields`).
 
@@ -213,8 +214,12 @@ class Instance(InstanceChecks):
         from milp_opacity.keywords import check_keywords
         from milp_opacity.ts.graphs import LEGAL_OPTIONS, networkx_fields
 
-        check_keywords("from_networkx", options, ("initial", "formula", "optimize", "observable") + LEGAL_OPTIONS,
-                       InstanceError)
+        required = ("initial", "formula", "optimize", "observable")
+        check_keywords("from_networkx", options, required + LEGAL_OPTIONS, InstanceError)
+        missing = [k for k, v in zip(required, (initial, formula, optimize, observable), strict=True) if v is None]
+        if missing:
+            raise InstanceError(f"from_networkx needs {', '.join(missing)} (keywords: initial=the start node, "
+                                "formula=the LTL mission, optimize=the proposition pi, observable=the observed APs)")
         return Instance(**networkx_fields(graph, initial=initial, formula=formula, optimize=optimize,
                                           observable=observable, **options))
 
