@@ -23,11 +23,8 @@ PACKAGES = ("milp_opacity", "benchmarks")
 MAX_MODULE_LINES = 450
 MAX_FUNCTION_LINES = 80
 
-# The station engine's modules share its run state; cli and commands share helpers; the synthesizer MILP's level
-# model and its several-gamma class refer to each other.
+# cli and commands share helpers; the synthesizer MILP's level model and its several-gamma class refer to each other.
 KNOWN_CIRCLES: set[frozenset[str]] = {
-    frozenset({"milp_opacity.solvers.prefix_bound", "milp_opacity.solvers.station_levels",
-               "milp_opacity.solvers.station_milp", "milp_opacity.solvers.stations"}),
     frozenset({"milp_opacity.cli", "milp_opacity.commands"}),
     frozenset({"milp_opacity.formulation.synthesizer_gaps", "milp_opacity.formulation.synthesizer_model"}),
 }
@@ -46,10 +43,6 @@ KNOWN_PRIVATE_IMPORTS: set[tuple[str, str, str]] = {
     ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_unnum"),
     ("milp_opacity.export.graphfiles", "milp_opacity.solvers.result", "_atomic_write"),
     ("milp_opacity.export.automata", "milp_opacity.ts.io", "_Dumper"),
-    ("milp_opacity.solvers.station_levels", "milp_opacity.solvers.stations", "_Run"),
-    ("milp_opacity.solvers.station_milp", "milp_opacity.solvers.stations", "_Run"),
-    ("milp_opacity.solvers.prefix_bound", "milp_opacity.solvers.stations", "_Run"),
-    ("milp_opacity.solvers.synthesizer_milp", "milp_opacity.solvers.stations", "_Run"),
     ("milp_opacity.solvers.milp", "milp_opacity.solvers.milp_report", "_report"),
     ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_engine", "_Engine"),
     ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_engine", "_key"),

@@ -79,9 +79,9 @@ def test_certificate_failure_is_cut_and_never_returned(case_study: mo.Instance, 
 def test_station_engine_never_returns_a_plan_that_fails_certification(case_study: mo.Instance,
                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """Pretend every plan of the station engine fails its certificate: it must be dropped, not returned."""
-    from milp_opacity.solvers import stations
+    from milp_opacity.solvers import station_run
 
-    monkeypatch.setattr(stations, "certify", lambda inst, plan, **kw: Certificate(
+    monkeypatch.setattr(station_run, "certify", lambda inst, plan, **kw: Certificate(
         False, [Failure("equal_period", "injected failure")], {}))
     r = milp_mod.solve_milp(case_study)
     assert r.plan is None and not r.status.is_optimal and not r.status.is_infeasible

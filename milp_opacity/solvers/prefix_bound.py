@@ -24,8 +24,8 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.sparse.csgraph import breadth_first_order
@@ -36,10 +36,8 @@ from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.station_run import PrefixBound, StationRun
 from milp_opacity.ts.instance import Instance
-
-if TYPE_CHECKING:
-    from milp_opacity.solvers.stations import _Run
 
 MAX_REPREFIX = 40
 """Rotations of the incumbent's loop tried as cheaper plans (each costs one certificate)."""
@@ -54,25 +52,6 @@ class ObservationBound:
     parent: dict[int, int]
     viable: dict[int, int]  # product node (x, b) -> t_max(x): the heaviest walk from x to the next π-position
     bound: float = math.inf
-
-
-@dataclass
-class PrefixBound:
-    """What :func:`prefix_pass` proved: ``lower_bound`` on every run's prefix cost at the level."""
-
-    lower_bound: float
-    observations: int
-    entry_bounds: int  # observations whose station-MILP entry cost entered the bound
-    improved_from: int | None = None
-    notes: list[str] = field(default_factory=list)
-
-    def tie_breaks(self, prefix_cost: int) -> dict[str, Any]:
-        proven = prefix_cost == 0 or (not math.isinf(self.lower_bound) and prefix_cost <= self.lower_bound)
-        lb = 0 if math.isinf(self.lower_bound) else int(self.lower_bound)
-        return {"prefix_proven": bool(proven), "prefix_lower_bound": prefix_cost if proven else lb,
-                "prefix_margin": 0 if proven else prefix_cost - lb,
-                "prefix_bound_how": {"observations": self.observations, "entry_costs_used": self.entry_bounds,
-                                     "improved_from": self.improved_from}}
 
 
 def _dijkstra(succ: Callable[[Any], Iterable[tuple[Any, int]]], sources: Iterable[Any]
@@ -181,7 +160,7 @@ def reprefix(inst: Instance, plan: Plan, ob: ObservationBound) -> Plan | None:
     return None
 
 
-def prefix_pass(run: _Run, observations: list[int]) -> PrefixBound | None:
+def prefix_pass(run: StationRun, observations: list[int]) -> PrefixBound | None:
     """The lower bound at the incumbent's level and, first, a cheaper plan by re-entering its loop earlier."""
     inc = run.incumbent
     if inc is None or inc.xi is None:

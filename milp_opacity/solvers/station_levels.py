@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 from milp_opacity import progress
 from milp_opacity.reduce.periods import UPSet
@@ -18,26 +18,7 @@ from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.station_milp import cheapest_by_milp
 from milp_opacity.solvers.station_oracle import Answer
-
-if TYPE_CHECKING:
-    from milp_opacity.solvers.stations import _Run as StationRun
-
-
-@dataclass
-class Level:
-    """One value ``λ`` of ``J_ρ`` searched: how far its candidate periods were decided."""
-
-    lam: int
-    upto: float = 0.0  # every candidate period ≤ upto was decided "no plan" (inf: every period)
-    plan_period: int | None = None
-    checked: int = 0
-    sets: dict[str, str] = field(default_factory=dict)
-    observations: dict[int, UPSet] = field(default_factory=dict)  # ρ's candidate periods per observation (bits)
-    plan_observations: list[int] = field(default_factory=list)  # at plan_period: the observations not refuted
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"lambda": self.lam, "refuted_up_to": "every period" if math.isinf(self.upto) else self.upto,
-                "plan_period": self.plan_period, "checked": self.checked, "candidate_sets": self.sets}
+from milp_opacity.solvers.station_run import Level, StationRun
 
 
 def scan_periods(sets: dict[int, UPSet], lo: int, hi: float) -> Any:

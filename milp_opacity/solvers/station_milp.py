@@ -15,46 +15,21 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from milp_opacity.formulation.export import model_size
 from milp_opacity.reduce.segments import RhoLoops, SegmentGraph
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_set, run_prefix_cost
 from milp_opacity.solvers.plan_builder import build_plan
-
-if TYPE_CHECKING:
-    from milp_opacity.solvers.stations import _Run
+from milp_opacity.solvers.station_run import LevelMilp, StationRun
 
 MILP_BUDGET = 4.0
 """Seconds the station MILP may spend on the prefix tie-break of one level ``(J, P)``, every call and entry
 together (the plan already found stands when it runs out; the result then says the tie-break is not proven)."""
 
 
-@dataclass
-class LevelMilp:
-    """The station MILP's work at one level ``(J, P)``: one budget for all its calls, and what they proved."""
-
-    lam: int
-    period: int
-    deadline: float
-    complete: bool = True  # every entry model of every call solved to optimality
-    calls: int = 0
-    entry_cost: int | None = None  # least prefix cost to a π-station entry found (proven when complete)
-    refused: int = 0  # models not built: projected past the budget
-    timed_out: int = 0  # models whose solve stopped before optimality (time, budget, backend failure)
-    backend_loop: bool = False  # the loop is the backend's own point (no canonical decoding found one)
-    model: dict[str, int] = field(default_factory=dict)  # size of the model that gave entry_cost
-    by_observation: dict[int, float] = field(default_factory=dict)  # E -> proven least entry cost (inf: no loop)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"J_rho": self.lam, "period": self.period, "complete": self.complete, "calls": self.calls,
-                "entry_cost": self.entry_cost, "refused": self.refused, "unfinished": self.timed_out,
-                "backend_loop": self.backend_loop}
-
-
-def level_record(run: _Run, lam: int, period: int) -> LevelMilp:
+def level_record(run: StationRun, lam: int, period: int) -> LevelMilp:
     """The level's record, created (and its budget started) at its first call."""
     key = (int(lam), int(period))
     rec = run.milp_levels.get(key)
@@ -63,7 +38,7 @@ def level_record(run: _Run, lam: int, period: int) -> LevelMilp:
     return rec
 
 
-def cheapest_by_milp(run: _Run, rl: RhoLoops, e: int, p: int) -> Lasso | None:
+def cheapest_by_milp(run: StationRun, rl: RhoLoops, e: int, p: int) -> Lasso | None:
     """The cheapest-entry loop of the proven level by the station MILP (formulation/station_model.py), over
     every entry π-station, within the level's :data:`MILP_BUDGET`; None if it could not tell (the decoded loop
     stands).  The level's :class:`LevelMilp` records whether every model was solved to optimality."""
@@ -90,7 +65,7 @@ def cheapest_by_milp(run: _Run, rl: RhoLoops, e: int, p: int) -> Lasso | None:
     return loop
 
 
-def _solve_entry(run: _Run, rl: RhoLoops, rec: LevelMilp, s: int, e: int,
+def _solve_entry(run: StationRun, rl: RhoLoops, rec: LevelMilp, s: int, e: int,
                  p: int) -> tuple[int, Lasso, dict[str, int]] | None:
     """One entry π-station's model solved within the level's budget: (entry cost, the backend's loop, model size),
     or None (no model here, or not solved to optimality: then ``rec.complete`` is cleared)."""
@@ -168,13 +143,13 @@ def canonical_loop(rl: RhoLoops, e: int, p: int, cost: int) -> Lasso | None:
     return None
 
 
-def _left(run: _Run, rec: LevelMilp) -> float:
+def _left(run: StationRun, rec: LevelMilp) -> float:
     left = run.left()
     until = rec.deadline - time.perf_counter()
     return until if left is None else min(left, until)
 
 
-def _affordable(run: _Run, arcs: int, rec: LevelMilp) -> bool:
+def _affordable(run: StationRun, arcs: int, rec: LevelMilp) -> bool:
     """Whether a model of ``arcs`` arcs can be built and handed to the solver with
     :data:`~milp_opacity.formulation.build_budget.SOLVE_SHARE` of the level's time left for its solve (neither
     phase can be interrupted: on a road network of 2,945 junctions an 18,789-arc model took 7 s of a 4-s
@@ -191,7 +166,7 @@ def _affordable(run: _Run, arcs: int, rec: LevelMilp) -> bool:
     return False
 
 
-def final_level_by_milp(run: _Run, segs: SegmentGraph, prefixes: Any) -> None:
+def final_level_by_milp(run: StationRun, segs: SegmentGraph, prefixes: Any) -> None:
     """The incumbent came from a cheap plan (not from a level's scan): let the station MILP pick the
     cheapest-entry loop of its own level ``(J, P, E)`` as well (same decoy)."""
     inc = run.incumbent
@@ -203,7 +178,7 @@ def final_level_by_milp(run: _Run, segs: SegmentGraph, prefixes: Any) -> None:
         run.offer(build_plan(run.instance, loop, inc.xi, inc.gamma), "station MILP at the incumbent's level")
 
 
-def prefix_claim(run: _Run, prefix_cost: int, lam: int, period: int, lower: int = 0) -> str:
+def prefix_claim(run: StationRun, prefix_cost: int, lam: int, period: int, lower: int = 0) -> str:
     """What the result may say of the third criterion at the incumbent's level (``stats.tie_breaks.prefix_cost``)
     when it is not proven: what the station MILP proved there, and ``lower``, the lower bound on every run's
     prefix cost at the level (solvers/prefix_bound.py)."""
@@ -212,7 +187,7 @@ def prefix_claim(run: _Run, prefix_cost: int, lam: int, period: int, lower: int 
     return _milp_claim(run, prefix_cost, lam, period) + f"; every run of this (J, P) has prefix cost >= {lower}"
 
 
-def _milp_claim(run: _Run, prefix_cost: int, lam: int, period: int) -> str:
+def _milp_claim(run: StationRun, prefix_cost: int, lam: int, period: int) -> str:
     rec = run.milp_levels.get((int(lam), int(period)))
     if rec is None or rec.entry_cost is None:
         why = ("was not run" if rec is None and not run.prefix_milp else
@@ -230,7 +205,7 @@ def _milp_claim(run: _Run, prefix_cost: int, lam: int, period: int) -> str:
             f"{prefix_cost}, and a loop entered elsewhere may have a cheaper one")
 
 
-def backend_failure(result: Any, run: _Run) -> None:
+def backend_failure(result: Any, run: StationRun) -> None:
     """A station MILP the backend failed on (not a time limit): the result is not ``optimal`` and ends in
     ``termination: error``, naming the backend and its message; the certified plan, if any, is kept."""
     from milp_opacity.solvers.result import Status, Termination
@@ -247,7 +222,7 @@ def backend_failure(result: Any, run: _Run) -> None:
                                                                             else ""))
 
 
-def _write(model: Any, path: str, run: _Run, e: int, p: int, lam: int, k: int) -> None:
+def _write(model: Any, path: str, run: StationRun, e: int, p: int, lam: int, k: int) -> None:
     """Export the proven level's model (see docs/stations.md: its optimum is the answer's entry cost at that level)."""
     from milp_opacity.formulation.export import write_model_file
 

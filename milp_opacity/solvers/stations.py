@@ -19,12 +19,10 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
-from milp_opacity import limits, progress
+from milp_opacity import limits
 from milp_opacity.buchi.translate import buchi
-from milp_opacity.certify.checker import certify, certify_loop_counted
 from milp_opacity.limits import TimeLimitReached, stop_termination
 from milp_opacity.reduce.decoys import DecoySets
 from milp_opacity.reduce.event_search import EventGraph
@@ -33,18 +31,16 @@ from milp_opacity.reduce.segments import SegmentGraph
 from milp_opacity.reduce.stations import StationGraph, build_station_graph
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import observed_set
-from milp_opacity.solvers.plan_builder import build_plan, plan_key
-from milp_opacity.solvers.prefix_bound import PrefixBound, prefix_pass
+from milp_opacity.solvers.plan_builder import build_plan
+from milp_opacity.solvers.prefix_bound import prefix_pass
 from milp_opacity.solvers.result import Result, Status, Termination
-from milp_opacity.solvers.station_levels import Level, lexicographic_search, more_beyond, scan_periods
-from milp_opacity.solvers.station_milp import LevelMilp, backend_failure, final_level_by_milp, prefix_claim
+from milp_opacity.solvers.station_levels import lexicographic_search, more_beyond, scan_periods
+from milp_opacity.solvers.station_milp import backend_failure, final_level_by_milp, prefix_claim
 from milp_opacity.solvers.station_oracle import DecoyOracle, ExactFallback
+from milp_opacity.solvers.station_run import StationRun
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.stations")
-
-HORIZON_GROWTH = 4
-"""Without a time limit, the search horizon may grow to this many times its first value."""
 
 
 def station_horizon(sg: StationGraph, j_star: int) -> int:
@@ -55,107 +51,6 @@ def station_horizon(sg: StationGraph, j_star: int) -> int:
         mins = [sg.arcs[a].weights.min() for a in sg.out_arcs[s]]
         total += max((m for m in mins if m is not None), default=0)
     return max(2 * total, 2 * j_star, 8)
-
-
-@dataclass
-class _Run:
-    """One solve's shared state."""
-
-    instance: Instance
-    t_start: float
-    time_limit: float | None
-    max_period: int | None
-    horizon: int
-    oracle: DecoyOracle
-    names: list[str]
-    first_horizon: int = 0
-    incumbent: Plan | None = None
-    incumbent_level_exact: bool = False  # the incumbent's own λ had every smaller period decided
-    decoy_upto: float = 0.0  # decoy existence: no decoy with a period ≤ this (when no plan was found)
-    undecided: list[str] = field(default_factory=list)
-    stopped: Termination | None = None
-    levels: list[Level] = field(default_factory=list)
-    log: list[str] = field(default_factory=list)
-    cert_failed: bool = False  # a plan failed its certificate: no proof of anything is claimed
-    own_decoys: list[Plan] = field(default_factory=list)  # decoys offered as their own plans (rho = xi)
-    prefix_hidden: frozenset[str] = frozenset()  # observables the intruder counts on the loop only (see solve_stations)
-    global_only: bool = False  # stop once a level below the incumbent has infinitely many open candidate periods
-    prefix_milp: bool = True  # the station MILP for the cheapest prefix (the third criterion)
-    solver: str = "highs"
-    threads: int | None = None
-    verbose: bool = False
-    write_model: str | None = None
-    milp: dict[str, Any] = field(default_factory=lambda: {"solves": 0, "solve_time": 0.0, "build_time": 0.0})
-    milp_levels: dict[tuple[int, int], LevelMilp] = field(default_factory=dict)  # the station MILP per (J, P)
-    synthesizer: dict[str, Any] = field(default_factory=dict)  # formulation="synthesizer": its level MILPs
-    prefix_bound: PrefixBound | None = None  # the prefix tie-break's lower bound (solvers/prefix_bound.py)
-    _opt: Any = None
-
-    def backend(self) -> Any:
-        if self._opt is None:
-            from milp_opacity.solvers.backends import make_solver
-
-            self._opt = make_solver(self.solver, time_limit=self.time_limit, mip_gap=0.0, threads=self.threads or 1,
-                                    verbose=self.verbose)
-            if self.solver == "highs":
-                # HiGHS's presolve substitutes the station loop model's flow rows into dense ones (roadmap_far
-                # 500: 25,630 -> 300,951 nonzeros, 7 s, without checking its time limit); without it the model
-                # solves as it is: roadmap_far 500 15.7 -> 5.3 s, gridmap_spur 50 3.2 -> 0.7 s (docs/stations.md)
-                self._opt.highs_options = {**self._opt.highs_options, "presolve": "off"}
-        return self._opt
-
-    def left(self) -> float | None:
-        return None if self.time_limit is None else max(0.01, self.time_limit - (time.perf_counter() - self.t_start))
-
-    def out_of_time(self) -> bool:
-        limits.stop_if_interrupted()  # a SIGINT (or the watchdog) ends the search with what it has
-        if self.time_limit is not None and time.perf_counter() - self.t_start >= self.time_limit:
-            self.stopped = Termination.TIME_LIMIT
-            return True
-        return False
-
-    def offer(self, plan: Plan, how: str) -> bool:
-        if self.incumbent is None or plan_key(self.instance, plan) < plan_key(self.instance, self.incumbent):
-            cert = certify(self.instance, plan) if not self.prefix_hidden else \
-                certify_loop_counted(self.instance, plan, self.prefix_hidden)
-            if not cert.ok:  # would be a bug in a reduction's inverse map: then nothing is claimed proven
-                self.log.append(f"plan from {how} FAILED certification ({cert.failed_conditions}); dropped")
-                self.undecided.append(f"{how}: certificate failed")
-                self.cert_failed = True
-                return False
-            self.incumbent = plan
-            self.log.append(f"plan J = {plan.J_rho}, P = {plan.period}, prefix {plan.prefix_cost} ({how})")
-            log.info(self.log[-1])
-            progress.report("stations", best=plan.J_rho, level=self.horizon, period=plan.period)
-            return True
-        return False
-
-    def further(self) -> str:
-        """How to search further than this run did: never "give a time limit" to a user who gave one."""
-        if self.max_period is not None and self.horizon >= self.max_period:
-            return f"raise max_period (the search reached its limit {self.max_period})"
-        if self.time_limit is None:
-            return (f"give a time limit (without one the search horizon grows to {HORIZON_GROWTH} times its first "
-                    "value) or a larger max_period")
-        return f"raise the time limit to let the search horizon grow (it reached P ≤ {self.horizon})"
-
-    def bits(self, observed: frozenset[str]) -> int:
-        return sum(1 << i for i, a in enumerate(self.names) if a in observed)
-
-    def widen(self) -> bool:
-        """Raise the search horizon while time allows (a user's max_period is a hard limit; without a time
-        limit the horizon grows to :data:`HORIZON_GROWTH` times its first value)."""
-        if self.max_period is not None and self.horizon >= self.max_period:
-            return False
-        if self.time_limit is None and self.horizon >= HORIZON_GROWTH * self.first_horizon:
-            return False
-        if self.out_of_time():
-            return False
-        self.horizon = 2 * self.horizon if self.max_period is None else min(2 * self.horizon, self.max_period)
-        self.log.append(f"search horizon raised to P ≤ {self.horizon}")
-        log.info(self.log[-1])
-        progress.report("stations", best=None if self.incumbent is None else self.incumbent.J_rho, level=self.horizon)
-        return True
 
 
 def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: float | None = None,
@@ -209,7 +104,7 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     exact = None if prefix_hidden else ExactFallback(instance, solver, time_limit, t0, verbose, max_iterations,
                                                      decode_budget)
     oracle = DecoyOracle(decoys, names, exact, EventGraph(sg, obs_bits, list(instance.decoys)), prefixes)  # type: ignore[arg-type]
-    run = _Run(instance, t0, time_limit, max_period, horizon, oracle, names, first_horizon=horizon,
+    run = StationRun(instance, t0, time_limit, max_period, horizon, oracle, names, first_horizon=horizon,
                solver=solver, threads=threads, verbose=verbose, write_model=write_model, prefix_hidden=prefix_hidden,
                global_only=global_only, prefix_milp=prefix_milp)
     if collect is not None:
@@ -288,7 +183,7 @@ def _gaps_rule_out_decoys(sg: StationGraph, obs_bits: list[int], segs: SegmentGr
             "gap between positions of any decoy candidate, so J_ξ(π) = k·J_ξ(γ) with k ≥ 1 is impossible (exact)")
 
 
-def _cheap_plans(run: _Run, rho_star: Plan | None, observations: list[int]) -> None:
+def _cheap_plans(run: StationRun, rho_star: Plan | None, observations: list[int]) -> None:
     """Plans before any proof: each cheapest single-visit decoy is an opaque plan by itself (ρ = ξ), and the
     unconstrained optimum is opaque if a decoy shares its observation and period."""
     inst = run.instance
@@ -312,7 +207,7 @@ def _cheap_plans(run: _Run, rho_star: Plan | None, observations: list[int]) -> N
                 run.offer(build_plan(inst, rho_star.rho, ans.decoy, ans.gamma), "unconstrained optimum with a decoy")
 
 
-def _decoy_existence(run: _Run, observations: list[int]) -> None:
+def _decoy_existence(run: StationRun, observations: list[int]) -> None:
     """No single-visit decoy: look for the least decoy of all, exactly, widening the horizon while time allows.
 
     Any decoy is an opaque plan by itself (ρ = ξ), so this also decides feasibility: ``decoy_upto`` says
@@ -347,7 +242,7 @@ def _decoy_existence(run: _Run, observations: list[int]) -> None:
             return
 
 
-def _report(result: Result, run: _Run, j_star: float) -> None:
+def _report(result: Result, run: StationRun, j_star: float) -> None:
     """Status, bounds and the global lower bound from what each level proved (docs/semantics.md)."""
     inc = run.incumbent
     result.plan = inc
@@ -406,7 +301,7 @@ def _report(result: Result, run: _Run, j_star: float) -> None:
             result.stats["prefix_observations"] = _candidate_observations(run, inc)
 
 
-def _candidate_observations(run: _Run, inc: Plan) -> list[list[str]] | None:
+def _candidate_observations(run: StationRun, inc: Plan) -> list[list[str]] | None:
     """The observations ``E`` an opaque plan with the incumbent's ``(J, P)`` can show: the candidates of its
     level at its period (a superset of the truth; None when the level was not scanned)."""
     level = next((lv for lv in run.levels if lv.lam == inc.J_rho and lv.observations), None)
@@ -417,7 +312,7 @@ def _candidate_observations(run: _Run, inc: Plan) -> list[list[str]] | None:
     return sorted(sorted(run.oracle.names_of(e)) for e, st in level.observations.items() if inc.period in st)
 
 
-def _milp_stats(result: Result, run: _Run) -> None:
+def _milp_stats(result: Result, run: StationRun) -> None:
     """The station MILP's numbers at the incumbent's level (the deciding one: its model size, whether every call
     there finished), every level's record, and ``solve_time``: seconds spent in MILP backends (station MILP and
     the exact decoy model together)."""
@@ -431,7 +326,7 @@ def _milp_stats(result: Result, run: _Run) -> None:
     result.solve_time = run.milp["solve_time"] + exact
 
 
-def _finish(result: Result, run: _Run | None, t0: float) -> Result:
+def _finish(result: Result, run: StationRun | None, t0: float) -> Result:
     if run is not None:
         _milp_stats(result, run)
         result.stats.update(levels=[lv.to_dict() for lv in run.levels], oracle=dict(run.oracle.counts),

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.export import model_size
@@ -36,9 +36,7 @@ from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.station_levels import LevelSearch, build_rho, more_beyond
 from milp_opacity.solvers.station_milp import cheapest_by_milp
-
-if TYPE_CHECKING:
-    from milp_opacity.solvers.stations import _Run as StationRun
+from milp_opacity.solvers.station_run import StationRun
 
 MAX_CUTS = 50
 """(E, P) cuts per level window before the rest of the window is left undecided (each cut is one re-solve)."""
