@@ -9,7 +9,8 @@ import pytest
 
 import milp_opacity as mo
 from milp_opacity import limits
-from milp_opacity.cli import EXIT_OK, EXIT_OPTIMAL_JP, exit_code, main
+from milp_opacity.cli import main
+from milp_opacity.cli_base import EXIT_OK, EXIT_OPTIMAL_JP, exit_code
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.solvers.prefix_claim import prefix_lower_bound, settle_prefix

@@ -23,25 +23,14 @@ PACKAGES = ("milp_opacity", "benchmarks")
 MAX_MODULE_LINES = 450
 MAX_FUNCTION_LINES = 80
 
-# cli and commands share helpers; the synthesizer MILP's level model and its several-gamma class refer to each other.
+# The synthesizer MILP's level model and its several-gamma class refer to each other.
 KNOWN_CIRCLES: set[frozenset[str]] = {
-    frozenset({"milp_opacity.cli", "milp_opacity.commands"}),
     frozenset({"milp_opacity.formulation.synthesizer_gaps", "milp_opacity.formulation.synthesizer_model"}),
 }
 # (importing module, imported-from module, name)
 KNOWN_PRIVATE_IMPORTS: set[tuple[str, str, str]] = {
-    ("milp_opacity.commands", "milp_opacity.cli", "_atomic_write"),
-    ("milp_opacity.commands", "milp_opacity.cli", "_check_out_path"),
-    ("milp_opacity.commands", "milp_opacity.cli", "_load_plan"),
-    ("milp_opacity.commands", "milp_opacity.cli", "_warn"),
-    ("milp_opacity.commands", "milp_opacity.cli", "_positive_int"),
-    ("milp_opacity.commands", "milp_opacity.cli", "_progress"),
-    ("milp_opacity.commands", "milp_opacity.cli", "_positive_float"),
-    ("milp_opacity.formulation.export", "milp_opacity.runs.plan", "_atomic_write"),
-    ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_atomic_write"),
     ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_num"),
     ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_unnum"),
-    ("milp_opacity.export.graphfiles", "milp_opacity.solvers.result", "_atomic_write"),
     ("milp_opacity.export.automata", "milp_opacity.ts.io", "_Dumper"),
     ("milp_opacity.solvers.milp", "milp_opacity.solvers.milp_report", "_report"),
     ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_engine", "_Engine"),
@@ -50,7 +39,7 @@ KNOWN_PRIVATE_IMPORTS: set[tuple[str, str, str]] = {
     ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_state", "_State"),
     ("benchmarks.worker", "milp_opacity.solvers.registry", "_load"),
 }
-KNOWN_LONG_MODULES: set[str] = {"milp_opacity/cli.py", "milp_opacity/formulation/synthesizer_model.py"}
+KNOWN_LONG_MODULES: set[str] = {"milp_opacity/formulation/synthesizer_model.py"}
 # (module file, function name)
 KNOWN_LONG_FUNCTIONS: set[tuple[str, str]] = {("milp_opacity/solvers/stations.py", "solve_stations")}
 
@@ -109,7 +98,7 @@ def _long_functions() -> set[tuple[str, str]]:
 def test_the_walk_sees_the_packages() -> None:
     mods = _modules()
     assert {"milp_opacity", "milp_opacity.ts.instance", "benchmarks.report"} <= set(mods)
-    assert ("milp_opacity", "milp_opacity.ts.instance") in _imports()[0].edges
+    assert ("milp_opacity", "milp_opacity.errors") in _imports()[0].edges
 
 
 def test_no_import_circle() -> None:

@@ -84,7 +84,7 @@ def test_pools_give_the_serial_answers() -> None:
     """Eight instances, each solved serially first: the solved instances then go to spawned processes and threads."""
     insts = _instances()
     serial = [solve_answer(i) for i in insts]
-    assert all(a[0] in (mo.Status.OPTIMAL, mo.Status.INFEASIBLE) for a in serial)
+    assert all(a[0].is_global for a in serial)  # optimal, optimal_jp or infeasible
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         assert list(pool.map(solve_answer, insts, timeout=300)) == serial
     with ThreadPoolExecutor(4) as pool:
