@@ -21,11 +21,11 @@ from typing import Any
 
 import pyomo.environ as pyo
 
+from milp_opacity.engines.lazy.oracle import fixed_decoy_model
 from milp_opacity.formulation.lifted import lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import ModelBounds, build_model
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.backends import make_solver, run_solver
-from milp_opacity.solvers.milp_oracle import fixed_decoy_model
 from milp_opacity.ts.families import family
 
 

@@ -20,7 +20,7 @@ from collections import Counter
 from typing import Any
 
 import milp_opacity as mo
-from milp_opacity.solvers.milp import default_max_period
+from milp_opacity.engines.milp import default_max_period
 from milp_opacity.ts.generators import random_cycle_instance, random_instance
 
 SERIES = (("lazy", {"formulation": "lazy"}), ("stations", {}))

@@ -62,8 +62,8 @@ def instance_info(instance: Instance, *, file: str | None = None, synthesizer: b
         "automata": automata,
     }
     if instance.observation == "sequence" and synthesizer:
+        from milp_opacity.engines.sequence.relaxation import LIFT_MAX_STATES
         from milp_opacity.reduce.letter_history import lift_history
-        from milp_opacity.solvers.sequence_floor import LIFT_MAX_STATES
         from milp_opacity.synthesizer.word import coupling_sizes
 
         info["sequence_coupling"] = coupling_sizes(instance)

@@ -202,7 +202,7 @@ def test_highs_presolve_is_switched_off_only_for_a_solve_it_could_not_finish_in_
 def test_an_absent_backend_is_refused_before_any_search(monkeypatch: pytest.MonkeyPatch) -> None:
     """It used to be found absent only when the first MILP was built, after the whole station search (whose plan
     was then thrown away): now the solve stops at once, naming the backend and how to install it."""
-    import milp_opacity.solvers.unconstrained as unconstrained
+    import milp_opacity.engines.unconstrained as unconstrained
 
     real = backends.backend_available
     monkeypatch.setattr(backends, "backend_available", lambda n: n != "cbc" and real(n))

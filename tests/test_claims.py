@@ -135,7 +135,7 @@ def _timed_cases() -> list[mo.Instance]:
 def test_the_time_limit_holds_within_a_tenth_and_a_second() -> None:
     import time
 
-    import milp_opacity.solvers.milp  # noqa: F401 - the clock starts once the method is loaded (Pyomo, SciPy: seconds)
+    import milp_opacity.engines.milp  # noqa: F401 - the clock starts once the method is loaded (Pyomo, SciPy: seconds)
 
     limit, over = 1.0, []
     for inst in _timed_cases():

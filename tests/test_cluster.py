@@ -140,5 +140,5 @@ def test_the_distribution_ships_the_benchmark_package() -> None:
 
     find = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]
     found = find_packages(str(ROOT), include=find["include"], exclude=find.get("exclude", ()))
-    assert {"milp_opacity", "milp_opacity.solvers", "benchmarks"} <= set(found)
+    assert {"milp_opacity", "milp_opacity.solvers", "milp_opacity.engines.lazy", "benchmarks"} <= set(found)
     assert not any(p.startswith("tests") for p in found)

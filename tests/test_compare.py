@@ -110,7 +110,7 @@ def test_threads_reach_the_backend(monkeypatch: pytest.MonkeyPatch, capsys: pyte
         return real(name, **kw)  # type: ignore[arg-type]
 
     monkeypatch.setattr(backends, "make_solver", spy)
-    monkeypatch.setattr("milp_opacity.solvers.milp.make_solver", spy)
+    monkeypatch.setattr("milp_opacity.engines.milp.make_solver", spy)
     assert main(["compare", CASE, "--threads", "1", "--formulations", "lazy"]) == 0
     assert seen and set(seen) == {1}
     with pytest.raises(SystemExit) as stop:  # argparse: usage error

@@ -10,13 +10,13 @@ from collections.abc import Iterator
 import pytest
 
 from milp_opacity.certify.checker import certify
+from milp_opacity.engines.decoy_search import decoy_period_floor, single_visit_decoy
+from milp_opacity.engines.reference import enumerate_runs
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.product.product import Product, build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import surveillance_cost
-from milp_opacity.solvers.decoy_search import decoy_period_floor, single_visit_decoy
 from milp_opacity.solvers.plan_builder import build_plan
-from milp_opacity.solvers.reference import enumerate_runs
 from milp_opacity.ts.families import family
 from milp_opacity.ts.generators import random_instance
 from milp_opacity.ts.instance import Instance

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import pytest
 
 import milp_opacity as mo
+from milp_opacity.engines.reference import enumerate_runs
 from milp_opacity.runs.lasso import Lasso, canonical
 from milp_opacity.runs.semantics import observation, period, run_prefix_cost, satisfies, surveillance_cost
-from milp_opacity.solvers.reference import enumerate_runs
 from milp_opacity.ts.generators import grid_instance, random_instance
 
 

@@ -118,7 +118,7 @@ def test_infeasible_ratio_filter() -> None:
 
 def test_every_returned_plan_is_certified_without_the_registry(case_study: mo.Instance) -> None:
     """solve_enumeration itself certifies (the registry checks again): call it directly."""
-    from milp_opacity.solvers.enumeration import solve_enumeration
+    from milp_opacity.engines.enumeration.solve import solve_enumeration
 
     r = solve_enumeration(case_study)
     assert r.plan is not None and mo.certify(case_study, r.plan).ok

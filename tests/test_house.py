@@ -32,16 +32,11 @@ KNOWN_PRIVATE_IMPORTS: set[tuple[str, str, str]] = {
     ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_num"),
     ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_unnum"),
     ("milp_opacity.export.automata", "milp_opacity.ts.io", "_Dumper"),
-    ("milp_opacity.solvers.milp", "milp_opacity.solvers.milp_report", "_report"),
-    ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_engine", "_Engine"),
-    ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_engine", "_key"),
-    ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_engine", "_Search"),
-    ("milp_opacity.solvers.milp_report", "milp_opacity.solvers.milp_state", "_State"),
     ("benchmarks.worker", "milp_opacity.solvers.registry", "_load"),
 }
 KNOWN_LONG_MODULES: set[str] = {"milp_opacity/formulation/synthesizer_model.py"}
 # (module file, function name)
-KNOWN_LONG_FUNCTIONS: set[tuple[str, str]] = {("milp_opacity/solvers/stations.py", "solve_stations")}
+KNOWN_LONG_FUNCTIONS: set[tuple[str, str]] = {("milp_opacity/engines/stations/solve.py", "solve_stations")}
 
 
 @cache

@@ -13,12 +13,12 @@ import pytest
 
 import milp_opacity as mo
 from milp_opacity.certify.checker import certify_loop_counted
+from milp_opacity.engines.reference import enumerate_runs
+from milp_opacity.engines.stations.solve import solve_stations
 from milp_opacity.reduce.letter_history import lift_history, lift_run, project
 from milp_opacity.runs.lasso import Lasso, canonical
 from milp_opacity.runs.semantics import observed_set, observed_word, period, run_prefix_cost, surveillance_cost
 from milp_opacity.solvers.plan_builder import build_plan
-from milp_opacity.solvers.reference import enumerate_runs
-from milp_opacity.solvers.stations import solve_stations
 from milp_opacity.ts.families import family
 from milp_opacity.ts.generators import random_instance
 

@@ -116,7 +116,7 @@ def test_refutations_never_meet_a_reference_plan() -> None:
 def test_a_lazy_plan_above_its_bound_is_settled_after_the_search(monkeypatch: pytest.MonkeyPatch) -> None:
     """Without the step before the search (switched off here), the lazy engine ends with J = 8 within a period
     bound; the same test after it makes that answer global (sequence_floor.letter_sync_after)."""
-    from milp_opacity.solvers import sequence_floor
+    from milp_opacity.engines.sequence import relaxation as sequence_floor
 
     monkeypatch.setattr(sequence_floor, "_letter_sync", lambda *a, **kw: False)
     inst = case_study_instance(observation="sequence")

@@ -16,9 +16,9 @@ import yaml
 import milp_opacity as mo
 from milp_opacity import limits
 from milp_opacity.buchi.translate import buchi
+from milp_opacity.engines import decoy_search
+from milp_opacity.engines.decoy_search import BitsetTooLarge, inadmissible_intervals
 from milp_opacity.product.product import build_product
-from milp_opacity.solvers import decoy_search
-from milp_opacity.solvers.decoy_search import BitsetTooLarge, inadmissible_intervals
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = yaml.safe_load((ROOT / "models" / "case_study.yaml").read_text())

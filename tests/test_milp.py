@@ -10,8 +10,8 @@ import pytest
 import milp_opacity as mo
 from milp_opacity import limits
 from milp_opacity.certify.checker import Certificate, Failure
-from milp_opacity.solvers import milp as milp_mod
-from milp_opacity.solvers import milp_loop
+from milp_opacity.engines import milp as milp_mod
+from milp_opacity.engines.lazy import loop as milp_loop
 from milp_opacity.solvers.backends import backend_available
 from milp_opacity.solvers.result import Status
 from tests.solver_contract import SolverContract
@@ -52,7 +52,7 @@ def test_result_reports_model_and_bounds(case_study: mo.Instance) -> None:
 
 def test_certificate_failure_is_cut_and_never_returned(case_study: mo.Instance, monkeypatch: pytest.MonkeyPatch) -> None:
     """Pretend the first decoded run fails certification: every MILP solution decoding to it must be cut."""
-    from milp_opacity.solvers import milp_report
+    from milp_opacity.engines.lazy import report as milp_report
 
     real = milp_report.certify
     rejected: list[mo.Lasso] = []
@@ -79,7 +79,7 @@ def test_certificate_failure_is_cut_and_never_returned(case_study: mo.Instance, 
 def test_station_engine_never_returns_a_plan_that_fails_certification(case_study: mo.Instance,
                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """Pretend every plan of the station engine fails its certificate: it must be dropped, not returned."""
-    from milp_opacity.solvers import station_run
+    from milp_opacity.engines.stations import run as station_run
 
     monkeypatch.setattr(station_run, "certify", lambda inst, plan, **kw: Certificate(
         False, [Failure("equal_period", "injected failure")], {}))
@@ -302,7 +302,7 @@ def test_no_solve_starts_in_the_last_second_of_a_limit() -> None:
     with less than min(1 s, 2 % of the limit) left, no build or re-solve starts."""
     import time
 
-    from milp_opacity.solvers.milp_loop import out_of_time
+    from milp_opacity.engines.lazy.loop import out_of_time
 
     now = time.perf_counter()
     assert not out_of_time(now, None)

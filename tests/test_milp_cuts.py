@@ -178,8 +178,8 @@ def test_prefix_table_rows_are_the_cheapest_walks() -> None:
 ])
 def test_ts_period_vector_cut_only_when_no_ordering_works(case_study: mo.Instance, cycle: list[str], period: int,
                                                           run: str, unrealisable: bool) -> None:
-    from milp_opacity.solvers.milp_cuts import unrealisable_period_vector
-    from milp_opacity.solvers.milp_state import State
+    from milp_opacity.engines.lazy.cuts import unrealisable_period_vector
+    from milp_opacity.engines.lazy.state import State
 
     prod = build_product(case_study, case_study.mission)
     g = lifted_loop_graph(prod, 8) if run == "rho" else plain_loop_graph(prod)

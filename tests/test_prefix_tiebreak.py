@@ -1,4 +1,4 @@
-"""The third tie-break (prefix cost) of the default station engine (solvers/prefix_bound.py).
+"""The third tie-break (prefix cost) of the default station engine (engines/stations/prefix_bound.py).
 
 ``stats.tie_breaks`` carries ``prefix_proven`` (the plan's prefix cost is the least over every run with the
 plan's ``(J_rho, P)``), ``prefix_lower_bound`` (a bound every such run meets) and ``prefix_margin``.  Checked

@@ -7,10 +7,10 @@ import logging
 import pytest
 
 import milp_opacity as mo
+from milp_opacity.engines.reference import enumerate_runs, solve_reference
 from milp_opacity.runs.lasso import Lasso, canonical, rotations_equal
 from milp_opacity.runs.semantics import ObsWord
 from milp_opacity.solvers.plan_builder import build_plan
-from milp_opacity.solvers.reference import enumerate_runs, solve_reference
 
 
 def test_case_study_matches_spec(case_study: mo.Instance) -> None:
@@ -231,7 +231,7 @@ def test_prefix_observation_forces_a_detour(model: str) -> None:
 def test_loops_are_enumerated_only_where_a_prefix_can_reach(prefix: int) -> None:
     """Loops start only at states q0 reaches in ≤ max_prefix_steps transitions (elsewhere no run within the bounds
     has them): the same runs, in the same order, as from the loops at every state."""
-    from milp_opacity.solvers import reference
+    from milp_opacity.engines import reference
     from milp_opacity.ts.families import family
 
     inst = family("gridmap_far", 10, 0)

@@ -1,4 +1,4 @@
-"""The set model as a relaxation of the sequence model (solvers/sequence_floor.py).
+"""The set model as a relaxation of the sequence model (engines/sequence/relaxation.py).
 
 Equal words show equal sets: the set optimum's key is a lower bound on the sequence optimum's,
 set infeasibility is sequence infeasibility, and a set optimum whose rho has a decoy with its
@@ -11,8 +11,8 @@ from __future__ import annotations
 import pytest
 
 import milp_opacity as mo
+from milp_opacity.engines.sequence import relaxation as sequence_floor
 from milp_opacity.reduce.letter_sync import SyncRefutation
-from milp_opacity.solvers import sequence_floor
 from milp_opacity.ts.families import family
 from milp_opacity.ts.generators import random_instance
 
@@ -126,7 +126,7 @@ def test_seeded_lazy_search_keeps_its_claims(seed: int) -> None:
 def test_period_ladder_keeps_its_steps_above_a_raised_floor() -> None:
     """road_seq 8 (J* = 6): the bigram floor 20 and the seed's period 29 are rungs' business, not the ladder's
     start (starting at 2 × 20 = 40 made the first level too big to finish in 60 s)."""
-    from milp_opacity.solvers.milp_levels import _period_ladder, _period_levels
+    from milp_opacity.engines.lazy.levels import _period_ladder, _period_levels
 
     assert _period_ladder(6, 6, 200) == _period_levels(6, 200) == [12, 24, 48, 96, 192, 200]
     assert _period_ladder(6, 20, 200) == [24, 48, 96, 192, 200]
@@ -161,7 +161,7 @@ def test_key_floor_excludes_exactly_the_keys_below_it() -> None:
 def test_relaxation_hands_the_lazy_engine_its_key_floor(monkeypatch: pytest.MonkeyPatch) -> None:
     """gridmap_far 10 s1 (sequence): the bigram optimum (16, 30) is not sequence-opaque; the lazy engine's first
     level (J ≤ 16, P ≤ 26) lies below that key and is refuted at once (it spent a 30 s limit there before)."""
-    from milp_opacity.solvers import sequence_floor
+    from milp_opacity.engines.sequence import relaxation as sequence_floor
 
     monkeypatch.setattr(sequence_floor, "SHARE", 1.0)  # the lift's budget, not the machine's speed, decides
     monkeypatch.setattr(sequence_floor, "LIFT_CAP_LIMITED", 40.0)
@@ -185,10 +185,10 @@ def test_station_floor_cuts_refute_only_periods_without_a_decoy(seed: int) -> No
     """Every (E, P-interval) cut read off the station decoy sets holds for the product's exact decoy model."""
     import time
 
-    from milp_opacity.solvers.floor_cuts import station_floor_cuts
-    from milp_opacity.solvers.milp_state import State
-    from milp_opacity.solvers.station_oracle import ExactFallback
-    from milp_opacity.solvers.stations import solve_stations
+    from milp_opacity.engines.lazy.floor_cuts import station_floor_cuts
+    from milp_opacity.engines.lazy.state import State
+    from milp_opacity.engines.stations.oracle import ExactFallback
+    from milp_opacity.engines.stations.solve import solve_stations
 
     inst = random_instance(4100 + seed, n_states=4 + seed % 3, observation="set", n_aps=4, p_unlabelled=0.1,
                            extra_edges=3)
@@ -207,9 +207,9 @@ def test_station_floor_cuts_refute_only_periods_without_a_decoy(seed: int) -> No
 
 def test_station_floor_cuts_are_counted_and_added_once_per_period_range() -> None:
     """Each period level adds the station floors of its new periods only; the result counts them."""
-    from milp_opacity.solvers.floor_cuts import station_floor_cuts
-    from milp_opacity.solvers.milp_state import State
-    from milp_opacity.solvers.stations import solve_stations
+    from milp_opacity.engines.lazy.floor_cuts import station_floor_cuts
+    from milp_opacity.engines.lazy.state import State
+    from milp_opacity.engines.stations.solve import solve_stations
 
     inst = random_instance(3007, n_states=5, observation="sequence", n_aps=4, p_unlabelled=0.1, extra_edges=3)
     r = mo.solve(inst, max_period=24, price_of_opacity=False)
@@ -233,7 +233,7 @@ def test_relaxation_stage_budgets(monkeypatch: pytest.MonkeyPatch, large: bool, 
     CAP_PER_STATE per state, and ¾ of a limit (a map's reduction alone takes seconds, growing with the map: 3 s left
     a road network of 2,945 junctions without any answer, 15 s a chain of 98,308 states); the lift gets what is left
     of min(15 s, ¼ of the limit) since step 0 began, or ``LIFT_CAP`` of its own without a limit."""
-    from milp_opacity.solvers import sequence_floor
+    from milp_opacity.engines.sequence import relaxation as sequence_floor
 
     if large:
         monkeypatch.setattr(sequence_floor, "LARGE_STATES", 4)  # the case study's 4 states
@@ -260,7 +260,7 @@ def test_a_relaxation_plan_without_a_proof_still_seeds_the_lazy_engine(monkeypat
     engine cannot prove its plan (a road network of 2,945 junctions: two periods undecided), that plan, checked
     for a decoy with rho's word, is still the lazy engine's first incumbent (there: J = 186 = the global lower
     bound instead of the own-decoy run's 954).  Simulated by reporting the proven answer as merely feasible."""
-    from milp_opacity.solvers import stations
+    from milp_opacity.engines.stations import solve as stations
 
     inst = random_instance(20, n_states=5, observation="sequence", n_aps=4, p_unlabelled=0.1, extra_edges=3)
     proven = mo.solve(inst, price_of_opacity=False)

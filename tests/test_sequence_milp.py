@@ -10,14 +10,14 @@ import pytest
 import milp_opacity as mo
 from milp_opacity.buchi.translate import accepts_lasso
 from milp_opacity.decode.prefix import cheapest_prefix_for_word
+from milp_opacity.engines.decoy_search import single_visit_decoy
+from milp_opacity.engines.reference import enumerate_runs
+from milp_opacity.engines.sequence import oracle as milp_sequence
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.product.product import build_product
 from milp_opacity.runs.lasso import Lasso, canonical, rotations_equal
 from milp_opacity.runs.semantics import ObsWord, observed_word, period, surveillance_cost
-from milp_opacity.solvers import milp_sequence
-from milp_opacity.solvers.decoy_search import single_visit_decoy
 from milp_opacity.solvers.plan_builder import build_plan
-from milp_opacity.solvers.reference import enumerate_runs
 from milp_opacity.synthesizer.word import (
     FreeTracker,
     WordTracker,

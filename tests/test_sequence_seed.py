@@ -1,4 +1,4 @@
-"""The sequence model's first incumbent from a short bounded reference search (solvers/sequence_seed.py)."""
+"""The sequence model's first incumbent from a short bounded reference search (engines/sequence/seed.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import time
 import pytest
 
 import milp_opacity as mo
-from milp_opacity.solvers import sequence_seed
+from milp_opacity.engines.sequence import seed as sequence_seed
 from milp_opacity.ts.families import family
 
 

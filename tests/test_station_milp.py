@@ -11,7 +11,8 @@ from typing import Any
 import pytest
 
 import milp_opacity as mo
-from milp_opacity.solvers import backends, station_milp
+from milp_opacity.engines.stations import milp as station_milp
+from milp_opacity.solvers import backends
 from milp_opacity.ts.families import family
 
 GRID = "models/grid_n5_s0.yaml"  # two station-MILP calls at its level, prefix cost 8 > 0

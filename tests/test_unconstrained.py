@@ -65,7 +65,7 @@ def test_prefix_part_of_the_mission() -> None:
 def test_verbose(case_study: mo.Instance, capsys, caplog) -> None:
     import logging
 
-    from milp_opacity.solvers.unconstrained import solve_unconstrained
+    from milp_opacity.engines.unconstrained import solve_unconstrained
 
     with caplog.at_level(logging.INFO, logger="milp_opacity"):
         solve_unconstrained(case_study, verbose=True)

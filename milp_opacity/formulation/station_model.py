@@ -1,6 +1,6 @@
 """The station engine's MILP: ρ's loop on the station-compressed graph at a fixed ``(E, P)``.
 
-Once the search (:mod:`milp_opacity.solvers.stations`) has proven the level — the least ``J_ρ`` and, for
+Once the search (:mod:`milp_opacity.engines.stations.solve`) has proven the level — the least ``J_ρ`` and, for
 it, the least period ``P`` — what is left is the third criterion: among all runs with ``J_ρ ≤ λ``, period
 ``P`` and observation ``E``, the cheapest prefix.  That is a small integer program on the monitor graph
 of ρ's segments (:class:`~milp_opacity.reduce.segments.RhoLoops`, whose states carry the shown set and

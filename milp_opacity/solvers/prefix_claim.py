@@ -53,7 +53,7 @@ def settle_prefix(instance: Instance, method: str, result: Result, deadline: lim
             lb = None if lb is None else lb * scale
     except limits.TimeLimitReached:
         lb = None
-    engine_lb = tie.get("prefix_lower_bound")  # the engine's own valid bound (prefix_bound.py), in units of scale
+    engine_lb = tie.get("prefix_lower_bound")  # the engine's own valid bound (engines/stations/prefix_bound.py), in units of scale
     if isinstance(engine_lb, int) and not isinstance(engine_lb, bool):
         lb = engine_lb * scale if lb is None else max(lb, engine_lb * scale)
     result.prefix_bound = None if lb is None else min(lb, cost)

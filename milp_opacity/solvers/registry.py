@@ -22,10 +22,10 @@ from milp_opacity.solvers.scaling import scale_options, scaled_instance, unscale
 from milp_opacity.ts.instance import Instance
 
 METHODS: dict[str, str] = {
-    "milp": "milp_opacity.solvers.milp:solve_milp",
-    "reference": "milp_opacity.solvers.reference:solve_reference",
-    "enumeration": "milp_opacity.solvers.enumeration:solve_enumeration",
-    "unconstrained": "milp_opacity.solvers.unconstrained:solve_unconstrained",
+    "milp": "milp_opacity.engines.milp:solve_milp",
+    "reference": "milp_opacity.engines.reference:solve_reference",
+    "enumeration": "milp_opacity.engines.enumeration.solve:solve_enumeration",
+    "unconstrained": "milp_opacity.engines.unconstrained:solve_unconstrained",
 }
 DEFAULT_METHOD = "milp"
 SEQUENCE_DEFAULT_METHOD = "milp"

@@ -4,7 +4,7 @@ The same construction as the bipartite synthesizer (Definition 2,
 ``synthesizer/bipartite.py``): a Y-state is the set of product states the run may be
 in right after a letter, its Z-state the unobservable reach of that set, and
 ``NX(Z, o)`` the Y-state after the next letter ``o``.  Two differences, both because
-it serves the ``sequence`` MILP (``solvers/milp_sequence.py``) rather than Algorithm 1:
+it serves the ``sequence`` MILP (``engines/sequence/oracle.py``) rather than Algorithm 1:
 it starts at the product's initial states (the run's prefix matters: the intruder sees
 it), so the initial Y-state carries the initial state's letter, which may be empty; and
 it is built on demand, only as far as a search asks.

@@ -9,10 +9,7 @@ from typing import Any
 import networkx as nx
 
 from milp_opacity.certify.checker import certify
-from milp_opacity.product.product import Product, build_product
-from milp_opacity.runs.lasso import Lasso, primitive_root_length
-from milp_opacity.runs.semantics import surveillance_cost
-from milp_opacity.solvers.enumeration_search import (
+from milp_opacity.engines.enumeration.search import (
     Budget,
     Decoy,
     Search,
@@ -23,6 +20,9 @@ from milp_opacity.solvers.enumeration_search import (
     path_to,
     prefix_search,
 )
+from milp_opacity.product.product import Product, build_product
+from milp_opacity.runs.lasso import Lasso, primitive_root_length
+from milp_opacity.runs.semantics import surveillance_cost
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.ts.instance import Instance
 

@@ -1,6 +1,6 @@
 """``formulation="synthesizer"``: one MILP per level ``λ`` over the station synthesizer (docs/synthesizer_milp.md).
 
-The station engine (:mod:`milp_opacity.solvers.stations`) runs as it does by default — reduction, period sets,
+The station engine (:mod:`milp_opacity.engines.stations.solve`) runs as it does by default — reduction, period sets,
 cheap plans, the ladder of levels and horizons, the report — but each level is scanned by
 :class:`SynthesizerLevels` instead of candidate by candidate: the level's candidate periods
 ``C(λ) = ⋃_E Rλ(E) ∩ D⁺(E)`` in the window (presolve: the MILP's allowed periods; an empty window needs no
@@ -17,6 +17,9 @@ import math
 import time
 from typing import Any
 
+from milp_opacity.engines.stations.levels import LevelSearch, build_rho, more_beyond
+from milp_opacity.engines.stations.milp import cheapest_by_milp
+from milp_opacity.engines.stations.run import StationRun
 from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.export import model_size
 from milp_opacity.formulation.synthesizer_model import (
@@ -34,9 +37,6 @@ from milp_opacity.reduce.periods import UPSet
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
-from milp_opacity.solvers.station_levels import LevelSearch, build_rho, more_beyond
-from milp_opacity.solvers.station_milp import cheapest_by_milp
-from milp_opacity.solvers.station_run import StationRun
 
 MAX_CUTS = 50
 """(E, P) cuts per level window before the rest of the window is left undecided (each cut is one re-solve)."""
@@ -44,7 +44,7 @@ MAX_CUTS = 50
 
 class SynthesizerLevels:
     """The level scan of ``formulation="synthesizer"`` (a ``decide`` for
-    :func:`~milp_opacity.solvers.station_levels.lexicographic_search`); one instance per solve."""
+    :func:`~milp_opacity.engines.stations.levels.lexicographic_search`); one instance per solve."""
 
     def __init__(self, solver: str = "highs", threads: int | None = None, verbose: bool = False,
                  several_gamma: bool = True) -> None:

@@ -1,5 +1,5 @@
 """What every model of one lazy solve shares (:class:`Engine`) and how far its period-level search got
-(:class:`Search`); split from ``solvers/milp.py`` so the report can read both without an import circle."""
+(:class:`Search`); split from ``engines/milp.py`` so the report can read both without an import circle."""
 
 from __future__ import annotations
 
@@ -8,15 +8,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from milp_opacity import progress
+from milp_opacity.engines.lazy.state import OracleAnswer, Proposal, State
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.product.product import Product
-from milp_opacity.solvers.milp_state import OracleAnswer, Proposal, State
 from milp_opacity.solvers.result import Plan, Termination
 from milp_opacity.ts.instance import Instance
 
 if TYPE_CHECKING:
-    from milp_opacity.solvers.milp_sequence import SequenceOracle
-    from milp_opacity.solvers.station_oracle import DecoyOracle
+    from milp_opacity.engines.sequence.oracle import SequenceOracle
+    from milp_opacity.engines.stations.oracle import DecoyOracle
 
 
 @dataclass
@@ -73,6 +73,3 @@ class Search:
 def plan_key(plan: Plan) -> tuple[float, int, int]:
     return (plan.J_rho, plan.period, plan.prefix_cost)
 
-
-# The old names: solvers/milp_report.py imports them.
-_Engine, _Search, _key = Engine, Search, plan_key

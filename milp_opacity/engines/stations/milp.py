@@ -1,6 +1,6 @@
 """The station engine's MILP step: the cheapest-prefix loop of a proven level (formulation/station_model.py).
 
-Kept apart from the search (:mod:`milp_opacity.solvers.stations`): it runs once a level has a plan, within
+Kept apart from the search (:mod:`milp_opacity.engines.stations.solve`): it runs once a level has a plan, within
 :data:`MILP_BUDGET` for that level ``(J, P)`` (every observation's call together), on the backend the user chose
 (HiGHS, CBC, GLPK, ...), and is what ``write_model`` exports.
 
@@ -17,12 +17,12 @@ import math
 import time
 from typing import Any
 
+from milp_opacity.engines.stations.run import LevelMilp, StationRun
 from milp_opacity.formulation.export import model_size
 from milp_opacity.reduce.segments import RhoLoops, SegmentGraph
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observed_set, run_prefix_cost
 from milp_opacity.solvers.plan_builder import build_plan
-from milp_opacity.solvers.station_run import LevelMilp, StationRun
 
 MILP_BUDGET = 4.0
 """Seconds the station MILP may spend on the prefix tie-break of one level ``(J, P)``, every call and entry
@@ -181,7 +181,7 @@ def final_level_by_milp(run: StationRun, segs: SegmentGraph, prefixes: Any) -> N
 def prefix_claim(run: StationRun, prefix_cost: int, lam: int, period: int, lower: int = 0) -> str:
     """What the result may say of the third criterion at the incumbent's level (``stats.tie_breaks.prefix_cost``)
     when it is not proven: what the station MILP proved there, and ``lower``, the lower bound on every run's
-    prefix cost at the level (solvers/prefix_bound.py)."""
+    prefix cost at the level (engines/stations/prefix_bound.py)."""
     if prefix_cost == 0 or prefix_cost <= lower:
         return "proven"
     return _milp_claim(run, prefix_cost, lam, period) + f"; every run of this (J, P) has prefix cost >= {lower}"

@@ -1,6 +1,6 @@
 """The station engine's run state, shared by its phases (levels, station MILP, prefix bound, synthesizer MILP),
 and the records it keeps per level: a module below all of them, so that their imports point down to it and
-:mod:`milp_opacity.solvers.stations`, the entry, imports them."""
+:mod:`milp_opacity.engines.stations.solve`, the entry, imports them."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ from typing import Any
 
 from milp_opacity import limits, progress
 from milp_opacity.certify.checker import certify, certify_loop_counted
+from milp_opacity.engines.stations.oracle import DecoyOracle
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.plan_builder import plan_key
 from milp_opacity.solvers.result import Termination
-from milp_opacity.solvers.station_oracle import DecoyOracle
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.stations")
@@ -66,7 +66,7 @@ class LevelMilp:
 
 @dataclass
 class PrefixBound:
-    """What :func:`~milp_opacity.solvers.prefix_bound.prefix_pass` proved: ``lower_bound`` on every run's prefix cost at the level."""
+    """What :func:`~milp_opacity.engines.stations.prefix_bound.prefix_pass` proved: ``lower_bound`` on every run's prefix cost at the level."""
 
     lower_bound: float
     observations: int
@@ -114,7 +114,7 @@ class StationRun:
     milp: dict[str, Any] = field(default_factory=lambda: {"solves": 0, "solve_time": 0.0, "build_time": 0.0})
     milp_levels: dict[tuple[int, int], LevelMilp] = field(default_factory=dict)  # the station MILP per (J, P)
     synthesizer: dict[str, Any] = field(default_factory=dict)  # formulation="synthesizer": its level MILPs
-    prefix_bound: PrefixBound | None = None  # the prefix tie-break's lower bound (solvers/prefix_bound.py)
+    prefix_bound: PrefixBound | None = None  # the prefix tie-break's lower bound (engines/stations/prefix_bound.py)
     _opt: Any = None
 
     def backend(self) -> Any:

@@ -46,7 +46,7 @@ class ReferenceSeed:
 
 def reference_seed(instance: Instance, time_limit: float | None, t_start: float) -> ReferenceSeed:
     """The bounded reference's plan for ``instance`` (sequence model), certified, within its small budget."""
-    from milp_opacity.solvers.reference import solve_reference
+    from milp_opacity.engines.reference import solve_reference
 
     budget = SEED_CAP if time_limit is None else min(
         SEED_CAP, SEED_SHARE * time_limit, 0.5 * (time_limit - (time.perf_counter() - t_start)))

@@ -17,17 +17,17 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from milp_opacity.errors import OptionError
-from milp_opacity.product.product import build_product
-from milp_opacity.solvers.enumeration_decoys import decoys_for_gamma
-from milp_opacity.solvers.enumeration_rho import match_rho
-from milp_opacity.solvers.enumeration_search import (
+from milp_opacity.engines.enumeration.decoys import decoys_for_gamma
+from milp_opacity.engines.enumeration.rho import match_rho
+from milp_opacity.engines.enumeration.search import (
     Budget,
     Decoy,
     Search,
     Stop,
     Target,
 )
+from milp_opacity.errors import OptionError
+from milp_opacity.product.product import build_product
 from milp_opacity.solvers.options import TIME_LIMIT, VERBOSE, OptionSpec, declare_options
 from milp_opacity.solvers.result import Result, Status, Termination
 from milp_opacity.synthesizer.bipartite import build_synthesizer

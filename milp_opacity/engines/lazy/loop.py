@@ -1,7 +1,7 @@
 """The solve-decode-certify-cut loop shared by every model of the MILP engine.
 
 Solve, add lazy connectivity cuts, decode each loop support (``decode/runs.py``),
-cut what no ordering realises (``solvers/milp_cuts.py``), ask the decoy oracle
+cut what no ordering realises (``engines/lazy/cuts.py``), ask the decoy oracle
 when rho decodes alone, certify, and cut a plan that fails — until a certified
 plan, infeasibility or a limit.
 """
@@ -19,6 +19,8 @@ import pyomo.environ as pyo
 from milp_opacity import progress
 from milp_opacity.certify.checker import certify
 from milp_opacity.decode.runs import decode_run
+from milp_opacity.engines.lazy.cuts import apply_cut, failed_family, unrealisable_period_vector
+from milp_opacity.engines.lazy.state import Cut, OracleAnswer, Proposal, State, edge_keys
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.formulation.milp_model import (
     add_connectivity_cuts,
@@ -35,8 +37,6 @@ from milp_opacity.product.product import Product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.backends import SolveOutcome, run_solver
-from milp_opacity.solvers.milp_cuts import apply_cut, failed_family, unrealisable_period_vector
-from milp_opacity.solvers.milp_state import Cut, OracleAnswer, Proposal, State, edge_keys
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.synthesizer.word import WordProduct
 from milp_opacity.ts.instance import Instance

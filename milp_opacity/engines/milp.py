@@ -1,6 +1,6 @@
 """``method="milp"``: the main engine (docs/formulation.md indexes its pages).
 
-The default formulation is ``"stations"`` (solvers/stations.py, docs/stations.md): the
+The default formulation is ``"stations"`` (engines/stations/solve.py, docs/stations.md): the
 station engine for the ``set`` model; ``sequence`` instances go through the set relaxation
 (step 0, docs/engines/sequence_relaxations.md) and then the lazy engine below.  This module
 dispatches and holds the lifted engines.
@@ -9,7 +9,7 @@ dispatches and holds the lifted engines.
 loop, so ``J_rho`` is linear; prefix; observed set ``E``; period ``P``) proposes the
 lexicographically best rho; rho's support is decoded by a circuit search; a decoy
 *oracle* then decides exactly whether any decoy xi has rho's ``(E, P)`` (a path floor
-and a single-visit witness search by weight-bitset reachability, solvers/decoy_search.py;
+and a single-visit witness search by weight-bitset reachability, engines/decoy_search.py;
 a relaxed model and an exact clock model, each a small MILP; the floor and both models
 give the least admissible ``P`` in an interval, so one answer refutes a range of
 periods, the exact model's for every ``E`` at once).  If none does, that ``(E, P)`` range is cut from
@@ -23,7 +23,7 @@ bound starts at the unconstrained optimum ``J*`` (a lower bound).  A plan with
 the one-model scheme with decoy clock copies (kept for comparisons).
 
 The ``sequence`` observation model uses the same master and levels (lazy formulation
-only) with the word oracle of ``solvers/milp_sequence.py``, which answers for rho's
+only) with the word oracle of ``engines/sequence/oracle.py``, which answers for rho's
 whole loop support (every ordering, every prefix) and may cut that support.
 """
 
@@ -36,20 +36,20 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from milp_opacity.engines.lazy.engine import Engine
+from milp_opacity.engines.lazy.levels import search_levels
+from milp_opacity.engines.lazy.oracle import decoy_oracle
+from milp_opacity.engines.lazy.report import report_result
+from milp_opacity.engines.lazy.state import OracleAnswer, State
+from milp_opacity.engines.sequence.oracle import SequenceOracle
+from milp_opacity.engines.stations.oracle import DecoyOracle
 from milp_opacity.errors import OptionError, PeriodSetTooLarge, UnsupportedError
 from milp_opacity.formulation.export import check_model_path
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.product.product import build_product
 from milp_opacity.solvers.backends import BACKENDS, make_solver, require_backend, unknown_backend
-from milp_opacity.solvers.milp_engine import Engine
-from milp_opacity.solvers.milp_levels import search_levels
-from milp_opacity.solvers.milp_oracle import decoy_oracle
-from milp_opacity.solvers.milp_report import _report
-from milp_opacity.solvers.milp_sequence import SequenceOracle
-from milp_opacity.solvers.milp_state import OracleAnswer, State
 from milp_opacity.solvers.options import TIME_LIMIT, VERBOSE, OptionSpec, declare_options
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
-from milp_opacity.solvers.station_oracle import DecoyOracle
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -130,14 +130,14 @@ def solve_milp(
             if pre.answer is not None:
                 return pre.answer
     if reference_seed and instance.observation == "sequence":
-        from milp_opacity.solvers.sequence_seed import offer_reference_seed
+        from milp_opacity.engines.sequence.seed import offer_reference_seed
 
         pre.seed, pre.seed_from, pre.seed_stats = offer_reference_seed(instance, pre.seed, pre.seed_from, pre.floor,
                                                                        max_period, time_limit, t_start)
     fallback = ""
     if formulation in ("stations", "synthesizer"):
-        from milp_opacity.solvers.stations import solve_stations
-        from milp_opacity.solvers.synthesizer_milp import SynthesizerLevels
+        from milp_opacity.engines.stations.solve import solve_stations
+        from milp_opacity.engines.stations.synthesizer_milp import SynthesizerLevels
 
         levels = SynthesizerLevels(solver, threads, verbose) if formulation == "synthesizer" else None
         try:
@@ -157,7 +157,7 @@ def solve_milp(
                           split_multiplicity=split_multiplicity, rho_layers=rho_layers)
     result.solve_time += pre.milp_solve_time
     if set_relaxation and instance.observation == "sequence":
-        from milp_opacity.solvers.sequence_floor import letter_sync_after
+        from milp_opacity.engines.sequence.relaxation import letter_sync_after
 
         letter_sync_after(instance, result, t_start, time_limit)
     if fallback:
@@ -183,7 +183,7 @@ class _Prelude:
 def _step_zero(instance: Instance, solver: str, time_limit: float | None, threads: int | None, verbose: bool,
                max_iterations: int, decode_budget: int, max_period: int | None, t_start: float) -> _Prelude:
     """The set model (and its bigram lift) as a relaxation of the sequence model: an answer, or what bounds one."""
-    from milp_opacity.solvers.sequence_floor import set_relaxation as relax
+    from milp_opacity.engines.sequence.relaxation import set_relaxation as relax
 
     got = relax(instance, solver=solver, time_limit=time_limit, threads=threads, verbose=verbose,
                 max_iterations=max_iterations, decode_budget=decode_budget)
@@ -202,7 +202,7 @@ def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *,
                  decoy_clocks: bool, formulation: str, connectivity: str, split_multiplicity: bool,
                  rho_layers: bool) -> Result:
     """The ρ master with its period and clock levels and the exact decoy oracle (formulations lazy and others)."""
-    from milp_opacity.solvers.unconstrained import solve_unconstrained
+    from milp_opacity.engines.unconstrained import solve_unconstrained
 
     base = solve_unconstrained(instance)
     j_star = base.objective
@@ -235,7 +235,7 @@ def _lazy_engine(instance: Instance, pre: _Prelude, opt: Any, t_start: float, *,
     # the set relaxation's best sequence-opaque plan starts the search, unless it lies outside a user's bound
     seed = pre.seed if pre.seed is not None and (max_period is None or pre.seed.period <= max_period) else None
     srch = search_levels(eng, result, adaptive, max_gap, seed, pre.seed_from)
-    _report(eng, srch, result, mip_gap, max_gap)
+    report_result(eng, srch, result, mip_gap, max_gap)
     if seed is not None and result.plan is not None and (result.plan.J_rho, result.plan.period) == (
             seed.J_rho, seed.period):
         result.message = f"plan: {pre.seed_from}" + ("; " + result.message if result.message else "")

@@ -35,16 +35,16 @@ from typing import Any
 
 from milp_opacity import limits, progress
 from milp_opacity.decode.runs import harmonic_decoy
+from milp_opacity.engines.decoy_search import BitsetTooLarge
+from milp_opacity.engines.sequence.decoys import best_own_decoy, certified_plan, prefix_claim, word_decoy
+from milp_opacity.engines.stations.oracle import DecoyOracle
 from milp_opacity.errors import PeriodSetTooLarge, UnsupportedError
 from milp_opacity.limits import TimeLimitReached
 from milp_opacity.reduce.letter_history import HistoryLift, lift_history, project
 from milp_opacity.reduce.letter_sync import SyncRefutation, refute_level
 from milp_opacity.runs.lasso import Lasso
-from milp_opacity.solvers.decoy_search import BitsetTooLarge
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
-from milp_opacity.solvers.sequence_decoys import best_own_decoy, certified_plan, prefix_claim, word_decoy
-from milp_opacity.solvers.station_oracle import DecoyOracle
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -179,7 +179,7 @@ def _stage(instance: Instance, out: SetRelaxation, lift: HistoryLift | None, bud
     Writes its facts into ``out``: a global result, a higher floor, a better own-decoy run; its
     statistics into ``out.stats["stage"]``.
     """
-    from milp_opacity.solvers.stations import solve_stations
+    from milp_opacity.engines.stations.solve import solve_stations
 
     model = "set model" if lift is None else "bigram set model"
     target = instance.with_options(observation="set") if lift is None else lift.instance

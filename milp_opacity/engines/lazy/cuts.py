@@ -1,5 +1,5 @@
 """Safe cuts of the MILP engine: support no-goods, TS period-vector cuts, the decoy-period screen the path-floor cuts use
-(the (E, P) floor cuts themselves are in ``solvers/floor_cuts.py``).
+(the (E, P) floor cuts themselves are in ``engines/lazy/floor_cuts.py``).
 
 Every cut removes only points that no valid ordering (or no decoy) can realise;
 the checks that make each one safe live next to it (docs/formulation.md, "What is
@@ -16,11 +16,11 @@ import pyomo.environ as pyo
 
 from milp_opacity.decode.euler import find_circuit
 from milp_opacity.decode.runs import harmonic_decoy, search_loop, ts_vector_graph
+from milp_opacity.engines.decoy_search import admissible_decoy_periods
+from milp_opacity.engines.lazy.state import Cut, State
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.formulation.milp_model import add_nogood
 from milp_opacity.product.product import Product
-from milp_opacity.solvers.decoy_search import admissible_decoy_periods
-from milp_opacity.solvers.milp_state import Cut, State
 from milp_opacity.synthesizer.word import conjugacy_class, loop_future
 from milp_opacity.ts.instance import Instance
 

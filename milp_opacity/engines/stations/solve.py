@@ -6,7 +6,7 @@ observation ``E`` (:class:`~milp_opacity.reduce.segments.RhoLoops`) and the peri
 (:class:`~milp_opacity.reduce.decoys.DecoySets`) are *ultimately periodic sets*, exact for every period.
 Their intersection lists, for each threshold ``λ``, the only periods at which an opaque plan with
 ``J_ρ ≤ λ`` can exist; the engine walks ``(λ, P)`` in lexicographic order and decides each candidate
-exactly — the decoy by the oracle (:mod:`milp_opacity.solvers.station_oracle`: single-visit witness,
+exactly — the decoy by the oracle (:mod:`milp_opacity.engines.stations.oracle`: single-visit witness,
 else the exact decoy MILP), ρ by decoding a loop of the candidate's weight and checking it is primitive.
 A ``λ`` whose candidate set is empty is refuted for *every* period; a finite candidate set is refuted by
 refuting each member; an infinite one only up to the search horizon, which the result then reports as a
@@ -23,6 +23,11 @@ from typing import Any
 
 from milp_opacity import limits
 from milp_opacity.buchi.translate import buchi
+from milp_opacity.engines.stations.levels import lexicographic_search, more_beyond, scan_periods
+from milp_opacity.engines.stations.milp import backend_failure, final_level_by_milp, prefix_claim
+from milp_opacity.engines.stations.oracle import DecoyOracle, ExactFallback
+from milp_opacity.engines.stations.prefix_bound import prefix_pass
+from milp_opacity.engines.stations.run import StationRun
 from milp_opacity.limits import TimeLimitReached, stop_termination
 from milp_opacity.reduce.decoys import DecoySets
 from milp_opacity.reduce.event_search import EventGraph
@@ -32,12 +37,7 @@ from milp_opacity.reduce.stations import StationGraph, build_station_graph
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan
-from milp_opacity.solvers.prefix_bound import prefix_pass
 from milp_opacity.solvers.result import Result, Status, Termination
-from milp_opacity.solvers.station_levels import lexicographic_search, more_beyond, scan_periods
-from milp_opacity.solvers.station_milp import backend_failure, final_level_by_milp, prefix_claim
-from milp_opacity.solvers.station_oracle import DecoyOracle, ExactFallback
-from milp_opacity.solvers.station_run import StationRun
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.stations")
@@ -81,8 +81,8 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
     proven; for the bigram lift, whose prefix costs do not transfer, and whose MILPs can be large).
 
     ``level_search(run, ls)``: how one level is scanned (default: candidate by candidate); ``formulation``
-    names the engine in ``stats`` (``"synthesizer"``: one MILP per level, solvers/synthesizer_milp.py)."""
-    from milp_opacity.solvers.unconstrained import solve_unconstrained
+    names the engine in ``stats`` (``"synthesizer"``: one MILP per level, engines/stations/synthesizer_milp.py)."""
+    from milp_opacity.engines.unconstrained import solve_unconstrained
 
     t0 = time.perf_counter()
     base = solve_unconstrained(instance)

@@ -1,8 +1,8 @@
 """The MILP engine's path-floor cuts: ``(E, P-interval)`` cuts refuting, before a level's master is solved, the
 decoy periods no decoy showing ``E`` can have (from the product's weight bitsets or the station graph).
 
-Apart from :mod:`milp_opacity.solvers.milp_cuts` because the station form needs the station oracle, which
-itself falls back on the MILP oracle (that uses ``milp_cuts``): here, no import circle.
+Apart from :mod:`milp_opacity.engines.lazy.cuts` because the station form needs the station oracle, which
+itself falls back on the MILP oracle (that uses ``lazy.cuts``): here, no import circle.
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ import logging
 import time
 from collections.abc import Callable
 
+from milp_opacity.engines.decoy_search import BitsetTooLarge, inadmissible_intervals
+from milp_opacity.engines.lazy.cuts import admissible_periods
+from milp_opacity.engines.lazy.state import State
+from milp_opacity.engines.stations.oracle import DecoyOracle
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.product.product import Product
-from milp_opacity.solvers.decoy_search import BitsetTooLarge, inadmissible_intervals
-from milp_opacity.solvers.milp_cuts import admissible_periods
-from milp_opacity.solvers.milp_state import State
-from milp_opacity.solvers.station_oracle import DecoyOracle
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")

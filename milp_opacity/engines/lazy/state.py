@@ -1,8 +1,8 @@
 """What one MILP solve carries between its models: cuts, counters, the oracle's answers.
 
-Shared by the period-level loop (``solvers/milp.py``), the solve-decode-certify-cut
-loop (``solvers/milp_loop.py``), the cut helpers (``solvers/milp_cuts.py``) and the
-decoy oracle (``solvers/milp_oracle.py``).
+Shared by the period-level loop (``engines/milp.py``), the solve-decode-certify-cut
+loop (``engines/lazy/loop.py``), the cut helpers (``engines/lazy/cuts.py``) and the
+decoy oracle (``engines/lazy/oracle.py``).
 """
 
 from __future__ import annotations
@@ -95,5 +95,3 @@ class Proposal:
 def edge_keys(g: LoopGraph) -> list[tuple[Any, Any]]:
     return [(g.nodes[a], g.nodes[b]) for a, b in g.edges]
 
-
-_State = State  # (the old name: solvers/milp_report.py imports it)

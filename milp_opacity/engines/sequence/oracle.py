@@ -7,7 +7,7 @@ opaque run: some valid ordering of the support, entered from some prefix, with a
 showing the same word.  Cheap answers first:
 
 1. rho is its own decoy (its loop has an integral ratio for some γ): ``xi = rho``;
-2. the set oracle (``solvers/milp_oracle.py``): no decoy with rho's ``(E, P)`` means
+2. the set oracle (``engines/lazy/oracle.py``): no decoy with rho's ``(E, P)`` means
    none with any word of that ``E`` — an (E, P) cut, as in the set model; a decoy it
    found that shows rho's word is used;
 3. the single-visit witness on the decoy product of rho's own word;
@@ -37,21 +37,21 @@ import pyomo.environ as pyo
 
 from milp_opacity.decode.prefix import accepting_positions, cheapest_prefix_for_word
 from milp_opacity.decode.runs import all_circuits, harmonic_decoy, period_orderings
-from milp_opacity.formulation.lifted import LoopGraph, plain_loop_graph
-from milp_opacity.formulation.milp_model import letter_counts
-from milp_opacity.product.product import Product
-from milp_opacity.runs.lasso import Lasso
-from milp_opacity.runs.semantics import observed_word, surveillance_cost
-from milp_opacity.solvers.decoy_search import single_visit_decoy
-from milp_opacity.solvers.milp_loop import solve_by_multiplicity
-from milp_opacity.solvers.milp_oracle import (
+from milp_opacity.engines.decoy_search import single_visit_decoy
+from milp_opacity.engines.lazy.loop import solve_by_multiplicity
+from milp_opacity.engines.lazy.oracle import (
     decoy_at_period,
     decoy_exact,
     fixed_decoy_model,
     merge_sub,
     oracle_state,
 )
-from milp_opacity.solvers.milp_state import OracleAnswer, Proposal, State
+from milp_opacity.engines.lazy.state import OracleAnswer, Proposal, State
+from milp_opacity.formulation.lifted import LoopGraph, plain_loop_graph
+from milp_opacity.formulation.milp_model import letter_counts
+from milp_opacity.product.product import Product
+from milp_opacity.runs.lasso import Lasso
+from milp_opacity.runs.semantics import observed_word, surveillance_cost
 from milp_opacity.synthesizer.observer import Observer
 from milp_opacity.synthesizer.word import (
     FreeTracker,

@@ -1,6 +1,6 @@
 """Combinatorial decoy questions answered by reachability with weight bitsets.
 
-The decoy oracle (``solvers/milp.py``) asks, for an observation ``E`` and a period
+The decoy oracle (``engines/milp.py``) asks, for an observation ``E`` and a period
 ``P``, whether a decoy exists.  Two parts of that question are path conditions that
 need no MILP:
 

@@ -11,14 +11,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from milp_opacity import progress
+from milp_opacity.engines.stations.milp import cheapest_by_milp
+from milp_opacity.engines.stations.oracle import Answer
+from milp_opacity.engines.stations.run import Level, StationRun
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.segments import RhoLoops, SegmentGraph
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
-from milp_opacity.solvers.station_milp import cheapest_by_milp
-from milp_opacity.solvers.station_oracle import Answer
-from milp_opacity.solvers.station_run import Level, StationRun
 
 
 def scan_periods(sets: dict[int, UPSet], lo: int, hi: float) -> Any:
@@ -57,7 +57,7 @@ def lexicographic_search(run: StationRun, segs: SegmentGraph, prefixes: Any, obs
     horizon grows, so a time limit always leaves the largest bounded claim the time allowed.
 
     ``decide(run, ls)`` scans one level up to the horizon (default :func:`search_level`, candidate by
-    candidate; ``formulation="synthesizer"`` passes one MILP per level, solvers/synthesizer_milp.py)."""
+    candidate; ``formulation="synthesizer"`` passes one MILP per level, engines/stations/synthesizer_milp.py)."""
     decide = search_level if decide is None else decide
     lam_values = segs.all_weights()
     obs_set = set(observations)

@@ -5,9 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from milp_opacity.runs.lasso import Lasso, primitive_root_length
-from milp_opacity.runs.semantics import loop_weight, observed_word
-from milp_opacity.solvers.enumeration_search import (
+from milp_opacity.engines.enumeration.search import (
     MAX_DECOYS_PER_TARGET,
     Budget,
     Decoy,
@@ -19,6 +17,8 @@ from milp_opacity.solvers.enumeration_search import (
     path_to,
     prefix_search,
 )
+from milp_opacity.runs.lasso import Lasso, primitive_root_length
+from milp_opacity.runs.semantics import loop_weight, observed_word
 from milp_opacity.synthesizer.bipartite import build_synthesizer
 from milp_opacity.ts.instance import Instance
 

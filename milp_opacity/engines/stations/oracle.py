@@ -7,7 +7,7 @@ Three answers, in order of cost (docs/formulation.md, "Station engine"):
 2. ``P`` in the *single-visit* set: yes, with a witness built from the stations (certified later
    with the plan it serves).
 3. In between, the exact decoy model of the lazy formulation (ratio condition on clock copies; a MILP
-   on the product, :func:`milp_opacity.solvers.milp_oracle.decoy_oracle`), when the product is small
+   on the product, :func:`milp_opacity.engines.lazy.oracle.decoy_oracle`), when the product is small
    enough to afford it; otherwise the answer is *undecided* and every claim that would need it is
    weakened accordingly (never a false "no").
 """
@@ -55,11 +55,11 @@ class ExactFallback:
         return len(self.instance.states) * top <= EXACT_MODEL_CAP
 
     def ask(self, observed: frozenset[str], period: int, top: int) -> Answer:
+        from milp_opacity.engines.lazy.oracle import decoy_oracle
+        from milp_opacity.engines.lazy.state import State
         from milp_opacity.formulation.lifted import plain_loop_graph
         from milp_opacity.product.product import build_product
         from milp_opacity.solvers.backends import make_solver
-        from milp_opacity.solvers.milp_oracle import decoy_oracle
-        from milp_opacity.solvers.milp_state import State
 
         inst = self.instance
         if not self._parts:

@@ -11,6 +11,11 @@ from typing import Any
 import pyomo.environ as pyo
 
 from milp_opacity import progress
+from milp_opacity.engines.lazy.cuts import apply_cut
+from milp_opacity.engines.lazy.engine import Engine, Search
+from milp_opacity.engines.lazy.floor_cuts import floor_cuts, station_floor_cuts
+from milp_opacity.engines.lazy.loop import cut_loop, out_of_time
+from milp_opacity.engines.lazy.state import edge_keys
 from milp_opacity.formulation import build_budget
 from milp_opacity.formulation.export import model_size
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph
@@ -26,11 +31,6 @@ from milp_opacity.formulation.milp_model import (
 )
 from milp_opacity.limits import TimeLimitReached, stop_termination
 from milp_opacity.product.product import build_product
-from milp_opacity.solvers.floor_cuts import floor_cuts, station_floor_cuts
-from milp_opacity.solvers.milp_cuts import apply_cut
-from milp_opacity.solvers.milp_engine import Engine, Search
-from milp_opacity.solvers.milp_loop import cut_loop, out_of_time
-from milp_opacity.solvers.milp_state import edge_keys
 from milp_opacity.solvers.result import Plan, Result, Termination
 
 log = logging.getLogger("milp_opacity.milp")

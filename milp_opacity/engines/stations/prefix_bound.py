@@ -31,12 +31,12 @@ import numpy as np
 from scipy.sparse.csgraph import breadth_first_order
 
 from milp_opacity.certify.checker import certify
+from milp_opacity.engines.stations.run import PrefixBound, StationRun
 from milp_opacity.product.product import Product, accepting_cycle_components, build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
 from milp_opacity.runs.semantics import observed_set
 from milp_opacity.solvers.plan_builder import build_plan
-from milp_opacity.solvers.station_run import PrefixBound, StationRun
 from milp_opacity.ts.instance import Instance
 
 MAX_REPREFIX = 40

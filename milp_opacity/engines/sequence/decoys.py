@@ -1,6 +1,6 @@
 """Sequence-opaque plans from the set relaxation's answers: a decoy showing a plan's own word and period
 (single-visit or exact, on the word product), the best of the runs that are their own decoys, and the
-prefix-cost claim of a plan proven by ``J`` and ``P`` alone (used by :mod:`milp_opacity.solvers.sequence_floor`).
+prefix-cost claim of a plan proven by ``J`` and ``P`` alone (used by :mod:`milp_opacity.engines.sequence.relaxation`).
 """
 
 from __future__ import annotations
@@ -8,14 +8,14 @@ from __future__ import annotations
 import time
 
 from milp_opacity.certify.checker import certify
+from milp_opacity.engines.decoy_search import single_visit_decoy
+from milp_opacity.engines.lazy.oracle import decoy_at_period
+from milp_opacity.engines.lazy.state import State
 from milp_opacity.formulation.lifted import plain_loop_graph
 from milp_opacity.product.product import build_product
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import observation, observed_word
 from milp_opacity.solvers.backends import make_solver
-from milp_opacity.solvers.decoy_search import single_visit_decoy
-from milp_opacity.solvers.milp_oracle import decoy_at_period
-from milp_opacity.solvers.milp_state import State
 from milp_opacity.solvers.plan_builder import build_plan, plan_key
 from milp_opacity.solvers.result import Plan
 from milp_opacity.synthesizer.word import plan_word_product

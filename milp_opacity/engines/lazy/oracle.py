@@ -15,6 +15,15 @@ from typing import Any
 import pyomo.environ as pyo
 
 from milp_opacity import progress
+from milp_opacity.engines.decoy_search import (
+    BitsetTooLarge,
+    admissible_decoy_periods,
+    least_admissible,
+    single_visit_decoy,
+)
+from milp_opacity.engines.lazy.cuts import admissible_periods
+from milp_opacity.engines.lazy.loop import cut_loop, solve_by_multiplicity
+from milp_opacity.engines.lazy.state import OracleAnswer, State
 from milp_opacity.formulation.lifted import LoopGraph, lifted_loop_graph, plain_loop_graph
 from milp_opacity.formulation.milp_model import (
     ModelBounds,
@@ -26,15 +35,6 @@ from milp_opacity.limits import TimeLimitReached
 from milp_opacity.product.product import Product
 from milp_opacity.reduce.periods import MAX_BITS
 from milp_opacity.runs.semantics import observed_set
-from milp_opacity.solvers.decoy_search import (
-    BitsetTooLarge,
-    admissible_decoy_periods,
-    least_admissible,
-    single_visit_decoy,
-)
-from milp_opacity.solvers.milp_cuts import admissible_periods
-from milp_opacity.solvers.milp_loop import cut_loop, solve_by_multiplicity
-from milp_opacity.solvers.milp_state import OracleAnswer, State
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -262,7 +262,7 @@ def decoy_at_period(inst: Instance, xp: Product, ts_prod: Product, period: int, 
                     decode_budget: int, graph: LoopGraph | None = None) -> OracleAnswer:
     """A decoy with period exactly ``period`` on ``xp`` (a word product: every loop of it shows one word), any
     observation: the quick checks, then the exact clock model.  One place for the sequence oracle's question and
-    the relaxation's "does the set optimum's rho show a decoy's word" (``solvers/sequence_floor.py``).
+    the relaxation's "does the set optimum's rho show a decoy's word" (``engines/sequence/relaxation.py``).
     ``graph``: ``xp``'s plain loop graph, if the caller has it already."""
     graph = plain_loop_graph(xp) if graph is None else graph
     if graph.num_nodes == 0:

@@ -10,15 +10,15 @@ import time
 
 from milp_opacity.certify.checker import certify
 from milp_opacity.decode.prefix import cheapest_prefix, cheapest_prefix_for_word
+from milp_opacity.engines.lazy.engine import Engine, Search, plan_key
+from milp_opacity.engines.lazy.state import State
 from milp_opacity.product.product import Product
-from milp_opacity.solvers.milp_engine import _Engine, _key, _Search
-from milp_opacity.solvers.milp_state import _State
 from milp_opacity.solvers.plan_builder import build_plan
 from milp_opacity.solvers.result import Plan, Result, Status, Termination
 from milp_opacity.ts.instance import Instance
 
 
-def _report(eng: _Engine, srch: _Search, result: Result, mip_gap: float, max_gap: int | None) -> None:
+def report_result(eng: Engine, srch: Search, result: Result, mip_gap: float, max_gap: int | None) -> None:
     """Status, bounds, message and statistics: the claim shrinks to what was proven."""
     st, pmax, j_star, termination = eng.st, eng.pmax, eng.j_star, srch.termination
     # On a stop, the claim shrinks to the last period level that was completed (reported in bounds).
@@ -83,7 +83,7 @@ def _report(eng: _Engine, srch: _Search, result: Result, mip_gap: float, max_gap
     _report_stats(eng, result)
 
 
-def _report_stats(eng: _Engine, result: Result) -> None:
+def _report_stats(eng: Engine, result: Result) -> None:
     st = eng.st
     result.build_time, result.solve_time = st.build_time, st.solve_time
     result.stats.update({
@@ -104,7 +104,7 @@ def _report_stats(eng: _Engine, result: Result) -> None:
     result.settle_scope()
 
 
-def _polish_prefix(inst: Instance, prod: Product, plan: Plan, st: _State) -> Plan:
+def _polish_prefix(inst: Instance, prod: Product, plan: Plan, st: State) -> Plan:
     """Keep the loops, replace rho's prefix by the cheapest one with the same observations (if cheaper)."""
     assert plan.xi is not None and plan.gamma is not None
     if isinstance(plan.observation, frozenset):
@@ -114,7 +114,7 @@ def _polish_prefix(inst: Instance, prod: Product, plan: Plan, st: _State) -> Pla
     if found is None:
         return plan
     better = build_plan(inst, found[0], plan.xi, plan.gamma)
-    if _key(better) < _key(plan) and certify(inst, better).ok:
+    if plan_key(better) < plan_key(plan) and certify(inst, better).ok:
         st.log.append(f"prefix polished: cost {plan.prefix_cost} -> {better.prefix_cost}")
         return better
     return plan
