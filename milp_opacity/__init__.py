@@ -3,7 +3,8 @@
 Pipeline: TS (:mod:`milp_opacity.ts`) → Büchi (:mod:`milp_opacity.buchi`) →
 product (:mod:`milp_opacity.product`) → synthesizer
 (:mod:`milp_opacity.synthesizer`) → formulation
-(:mod:`milp_opacity.formulation`) → solve (:mod:`milp_opacity.solvers`) →
+(:mod:`milp_opacity.formulation`) → solve (:mod:`milp_opacity.engines`, sharing
+:mod:`milp_opacity.solvers`) →
 decode (:mod:`milp_opacity.decode`) → certify (:mod:`milp_opacity.certify`).
 """
 
