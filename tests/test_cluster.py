@@ -100,7 +100,7 @@ def test_tiny_suite_on_the_cluster_gives_the_local_answers(cluster: str, tmp_pat
     assert done.returncode == 0, done.stderr[-2000:]
     got, want = _answers(remote), _answers(local)
     assert len(want) == 12 and got == want
-    assert {s for s, _, _ in got.values()} <= {"optimal", "optimal_within_bounds"}
+    assert {s for s, _, _ in got.values()} <= {"optimal", "optimal_jp", "optimal_within_bounds"}
     with remote.open(newline="") as fh:
         assert tuple(next(csv.reader(fh))) == COLUMNS
     assert all(r["peak_memory_mb"] for r in _rows(remote))
