@@ -343,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="sizes of the instance, its automata, products and synthesizers",
                        description="Sizes of the TS, the Büchi automata, the products and the synthesizers.")
     p.add_argument("file", metavar="FILE", help="instance file")
-    p.add_argument("--no-synthesizer", action="store_true", help="skip the (possibly large) bipartite synthesizers")
+    p.add_argument("--no-synthesizer", action="store_true", help="skip the (possibly large) synthesizers: bipartite and station")
     p.add_argument("--time-limit", "-t", type=time_limit_arg, metavar="S",
                    help="give up (exit 1) after S seconds for the whole command")
     common(p, "print the sizes as JSON")

@@ -1,4 +1,5 @@
-"""What ``milp-opacity info`` reports about an instance: its TS, its automata and products, the synthesizer and,
+"""What ``milp-opacity info`` reports about an instance: its TS, its automata and products, the synthesizers (the
+paper's bipartite ones and the station graph the default engine decides on) and,
 for the ``sequence`` model, the coupling structures the MILP builds (docs/formulation.md, "Inspecting it")."""
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ def _synthesizer_sizes(instance: Instance, gamma: str) -> dict[str, Any] | str:
 
 
 def instance_info(instance: Instance, *, file: str | None = None, synthesizer: bool = True) -> dict[str, Any]:
-    """Sizes of everything the solvers build for ``instance`` (``synthesizer=False``: skip the synthesizers and the
-    sequence coupling, which can be large), as a JSON-ready dict."""
+    """Sizes of everything the solvers build for ``instance`` (``synthesizer=False``: skip the synthesizers, bipartite and
+    station, and the sequence coupling, which can be large), as a JSON-ready dict."""
     from milp_opacity.buchi.translate import buchi
     from milp_opacity.product.product import build_product
 
@@ -61,6 +62,10 @@ def instance_info(instance: Instance, *, file: str | None = None, synthesizer: b
         "mission_hoa": instance.mission_hoa is not None,
         "automata": automata,
     }
+    if synthesizer:
+        from milp_opacity.synthesizer.report import station_report
+
+        info["station_synthesizer"] = station_report(instance)
     if instance.observation == "sequence" and synthesizer:
         from milp_opacity.reduce.letter_history import lift_history
         from milp_opacity.solvers.sequence_floor import LIFT_MAX_STATES
@@ -97,6 +102,10 @@ def format_info(info: dict[str, Any]) -> list[str]:
             s = e["synthesizer"]
             shown = s if isinstance(s, str) else ", ".join(f"{k} {v}" for k, v in s.items())
             out.append(f"  gamma = {e['gamma']}: {shown}")
+    if "station_synthesizer" in info:
+        from milp_opacity.synthesizer.report import format_station_report
+
+        out += format_station_report(info["station_synthesizer"], info["observation"])
     if "sequence_coupling" in info:
         c = info["sequence_coupling"]
         d, o, pp = c["decoy_product"], c["observer"], c["prefix_pairs"]

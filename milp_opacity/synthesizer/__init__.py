@@ -1,4 +1,5 @@
-"""The bipartite synthesizer (the paper's Definition 2): information states of ``T × B'`` for one decoy."""
+"""Synthesizers: the paper's bipartite one (Definition 2): information states of ``T × B'`` for one decoy; and the
+station graph read as the exact synthesizer of the ``set`` intruder (:mod:`milp_opacity.synthesizer.stations`)."""
 
 from milp_opacity.synthesizer.bipartite import (
     SynthCycle,
@@ -7,5 +8,7 @@ from milp_opacity.synthesizer.bipartite import (
     observable_reach,
     unobservable_reach,
 )
+from milp_opacity.synthesizer.stations import StationArc, StationSynthesizer, station_synthesizer
 
-__all__ = ["SynthCycle", "Synthesizer", "build_synthesizer", "observable_reach", "unobservable_reach"]
+__all__ = ["StationArc", "StationSynthesizer", "SynthCycle", "Synthesizer", "build_synthesizer", "observable_reach",
+           "station_synthesizer", "unobservable_reach"]
