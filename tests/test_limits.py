@@ -148,3 +148,45 @@ def test_inadmissible_intervals_match_the_definition() -> None:
         hi = rng.randint(0, 90)
         bits = rng.getrandbits(hi + 3) & rng.getrandbits(hi + 3)
         assert inadmissible_intervals(bits, hi) == _naive_intervals(bits, hi), (bin(bits), hi)
+
+
+def _chain_hoa(n: int) -> str:
+    """A Büchi automaton of ``n`` states over gather/upload whose product with GF pi & GF recharge Spot needs
+    seconds to simplify (about 6 s at n = 1000): a mission that cannot be interrupted in-process."""
+    lines = ["HOA: v1", f"States: {n}", "Start: 0", 'AP: 2 "gather" "upload"', "acc-name: Buchi",
+             "Acceptance: 1 Inf(0)", "--BODY--"]
+    for i in range(n):
+        lines.append(f"State: {i}" + (" {0}" if i == n - 1 else ""))
+        lines += ["[1] 0"] if i == n - 1 else [f"[t] {i + 1}", f"[0] {(i * 7 + 3) % n}"]
+    return "\n".join(lines + ["--END--"]) + "\n"
+
+
+def test_the_hoa_product_in_a_subprocess_is_the_same_automaton(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Under a deadline a large HOA mission's product is simplified in a killable subprocess: same answer."""
+    from milp_opacity.buchi import translate
+
+    inst = case(formula="true", mission_hoa=_chain_hoa(6))
+    here = mo.solve(inst, time_limit=60)
+    translate.clear_caches()
+    monkeypatch.setattr(translate, "SMALL_PRODUCT", 0)
+    there = mo.solve(inst, time_limit=60)
+    assert here.status == there.status and here.objective == there.objective
+    assert (here.plan is None) == (there.plan is None)
+    if here.plan is not None:
+        assert here.plan.period == there.plan.period and mo.certify(inst, there.plan).ok
+
+
+@pytest.mark.slow
+def test_a_large_hoa_mission_holds_the_time_limit(tmp_path: Path) -> None:
+    """Before: a 1,000-state HOA mission ran 16.6 s under --time-limit 10 (Spot's simplification and J* after it
+    were outside every clock); a 5,000-state one ran out of memory after minutes."""
+    hoa = tmp_path / "m.hoa"
+    hoa.write_text(_chain_hoa(1000))
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "milp_opacity.cli", "solve", str(ROOT / "models" / "case_study.yaml"),
+                           "--formula", "true", "--mission-hoa", str(hoa), "--time-limit", "6", "-q"],
+                          capture_output=True, text=True, timeout=120)
+    elapsed = time.perf_counter() - t0
+    assert "Traceback" not in proc.stderr
+    assert proc.returncode in (0, 1, 4, 5, 6), proc.stderr
+    assert elapsed <= 6 * 1.1 + 2, f"--time-limit 6 held within 10 % + 2 s; took {elapsed:.1f} s"

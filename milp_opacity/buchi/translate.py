@@ -17,6 +17,7 @@ included (the same words as a formula's).
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 import subprocess
 import sys
@@ -271,9 +272,31 @@ def _mission_automaton(formula_text: str) -> spot.twa_graph:
         if text is None:
             raise FormulaError(f"mission {formula_text!r} names an HOA automaton this process has not loaded "
                                "(or has dropped since: read the instance's mission again)")
-        aut = spot.postprocess(spot.product(_parse_hoa(text), aut), *TRANSLATION)
+        aut = _hoa_product(_parse_hoa(text), aut)
         limits.current().check("automaton translation")
     return aut
+
+
+SMALL_PRODUCT = 400
+"""Product size (HOA states × formula automaton states) up to which the HOA mission's product is simplified
+in-process; a larger one under a deadline goes to a subprocess killed at the deadline (Spot's simplification of a
+few thousand states takes seconds to minutes and cannot be interrupted)."""
+
+_CHILD_PRODUCT = ("import sys, json, spot; d = json.loads(sys.stdin.buffer.read().decode('utf-8')); "
+                  "a, b = (spot.automaton(d[k], trust_hoa=False) for k in ('hoa', 'ltl')); "
+                  "sys.stdout.buffer.write(spot.postprocess(spot.product(a, b), *sys.argv[1:]).to_str('hoa')"
+                  ".encode('utf-8'))")
+"""The product subprocess: both automata in HOA (JSON on stdin), the simplified product in HOA on stdout."""
+
+
+def _hoa_product(hoa: spot.twa_graph, aut: spot.twa_graph) -> spot.twa_graph:
+    """The HOA mission's automaton times the formula's, simplified to state-based Büchi, within the deadline."""
+    deadline = limits.current()
+    if deadline.at is None or hoa.num_states() * aut.num_states() <= SMALL_PRODUCT:
+        return spot.postprocess(spot.product(hoa, aut), *TRANSLATION)
+    payload = json.dumps({"hoa": hoa.to_str("hoa"), "ltl": aut.to_str("hoa")})
+    out = _run_child(_CHILD_PRODUCT, payload, "the HOA mission's product with the formula")
+    return spot.automaton(out, trust_hoa=False)
 
 
 _CHILD = ("import sys, spot; f = spot.formula(sys.stdin.buffer.read().decode('utf-8')); "
@@ -293,20 +316,26 @@ def _translate(f: spot.formula, text: str) -> spot.twa_graph:
     deadline.check("automaton translation")
     if deadline.at is None or spot.length(f) <= SMALL_FORMULA:
         return spot.translate(f, *TRANSLATION)
-    proc = subprocess.Popen([sys.executable, "-c", _CHILD, *TRANSLATION], stdin=subprocess.PIPE,  # noqa: S603
+    return spot.automaton(_run_child(_CHILD, text, f"Spot's translation of {str(f)[:200]!r}"))  # str(f) prints V bare
+
+
+def _run_child(script: str, stdin: str, what: str) -> str:
+    """``script`` in a fresh Python subprocess fed ``stdin``, killed when the current deadline passes: its HOA."""
+    deadline = limits.current()
+    proc = subprocess.Popen([sys.executable, "-c", script, *TRANSLATION], stdin=subprocess.PIPE,  # noqa: S603
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, encoding="utf-8", errors="replace")
     try:
-        out, err = proc.communicate(text, timeout=deadline.left())  # text: str(f) prints V bare
+        out, err = proc.communicate(stdin, timeout=deadline.left())
     except subprocess.TimeoutExpired:
         raise limits.TimeLimitReached("automaton translation") from None
     finally:
-        if proc.poll() is None:  # out of time, or interrupted: the translation goes with us
+        if proc.poll() is None:  # out of time, or interrupted: the work goes with us
             proc.kill()
             proc.communicate()
     if proc.returncode != 0 or not out.startswith("HOA:"):
         why = (err.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
-        raise FormulaError(f"Spot's translation of {str(f)[:200]!r} failed in the translating process: {why[:300]}")
-    return spot.automaton(out)
+        raise FormulaError(f"{what} failed in its subprocess: {why[:300]}")
+    return out
 
 
 @lru_cache(maxsize=256)

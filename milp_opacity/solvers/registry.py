@@ -131,9 +131,9 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
     if result.plan is not None and certify_plan:
         _certify(instance, method, result)
     if price_of_opacity and method != "unconstrained" and result.J_star is None and \
-            result.termination != Termination.INTERRUPTED:
+            result.termination != Termination.INTERRUPTED and deadline.left() != 0:
         try:
-            with limits.active(deadline):  # J* is extra: it never extends the time limit
+            with limits.active(deadline), limits.watchdog(deadline):  # J* is extra: it never extends the time limit
                 result.J_star = _load("unconstrained")(instance).objective
         except (OpacityError, limits.TimeLimitReached):
             pass

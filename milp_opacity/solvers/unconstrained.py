@@ -38,6 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order
 
+from milp_opacity import limits
 from milp_opacity.buchi.translate import Buchi
 from milp_opacity.product.product import Product, accepting_cycle_components, build_product
 from milp_opacity.runs.lasso import Lasso, canonical, least_rotation, primitive_root_length
@@ -210,7 +211,10 @@ def solve_unconstrained(instance: Instance, *, verbose: bool = False) -> Result:
     is_pi = [pi in prod.label(v) for v in range(prod.num_states)]
     pi_nodes = [v for v in range(prod.num_states) if is_pi[v]]
     wsucc = [[(v, prod.weight(u, v)) for v in prod.succ[u]] for u in range(prod.num_states)]
-    segs = {u: _segments(prod, u, is_pi, wsucc) for u in pi_nodes}
+    segs = {}
+    for u in pi_nodes:  # one search per pi node: on a large product this is the long part
+        limits.current().check("unconstrained planner")
+        segs[u] = _segments(prod, u, is_pi, wsucc)
     stats = {"product_states": prod.num_states, "product_edges": prod.num_edges, "pi_nodes": len(pi_nodes),
              "h_arcs": sum(len(s.d) for s in segs.values())}
 
