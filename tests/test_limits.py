@@ -120,6 +120,24 @@ def test_one_huge_weight_stays_in_memory() -> None:
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
+def test_every_weight_near_a_trillion_stays_in_memory() -> None:
+    """Before: weights of 10^12 with gcd 1 asked the decoy search for a 10^13-bit array (MemoryError, exit 3)."""
+    code = (
+        "import random, resource, yaml, milp_opacity as mo\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
+        f"d = yaml.safe_load(open({str(ROOT / 'models' / 'case_study.yaml')!r})); d.pop('expected')\n"
+        "rng = random.Random(7)\n"
+        "for e in d['edges']:\n"
+        "    e[2] = rng.randrange(10**12, 2 * 10**12)\n"
+        "r = mo.solve(mo.Instance(**d), 'milp', time_limit=30)\n"
+        "assert not r.status.is_infeasible or r.bounds, r.status\n"
+        "assert r.plan is None or mo.certify(mo.Instance(**d), r.plan).ok\n"
+        "print(r.status.value)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def test_bitsets_beyond_the_budget_are_refused() -> None:
     inst = case()
     prod = build_product(inst, inst.mission)

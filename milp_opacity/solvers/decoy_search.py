@@ -179,7 +179,9 @@ def inadmissible_intervals(admissible: int, hi: int) -> list[tuple[int, int]]:
 
 
 def _bits(x: int, width: int) -> np.ndarray:
-    """Bits 0..width-1 of ``x`` as a boolean array (bit i at index i)."""
+    """Bits 0..width-1 of ``x`` as a boolean array (bit i at index i); wider than the budget is refused."""
+    if width > MAX_BITSET_BITS:  # weights of 10^12 once asked for a 10^13-bit array here (MemoryError)
+        raise BitsetTooLarge(width)
     raw = np.frombuffer((x & ((1 << width) - 1)).to_bytes((width + 7) // 8, "little"), dtype=np.uint8)
     return np.unpackbits(raw, bitorder="little")[:width].astype(bool)
 
