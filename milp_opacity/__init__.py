@@ -68,6 +68,8 @@ def clear_caches(*instances: object) -> None:
     translate.clear_caches()
     digraph.clear_caches()
     for instance in instances:
+        if not hasattr(instance, "clear_cache"):
+            raise InstanceError(f"clear_caches takes Instance objects, got {type(instance).__name__}")
         instance.clear_cache()  # type: ignore[attr-defined]
 
 

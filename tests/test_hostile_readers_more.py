@@ -348,3 +348,16 @@ def test_a_result_file_with_a_string_boolean_is_refused(tmp_path: Path, case_stu
     path.write_text(json.dumps(d))
     with pytest.raises(mo.PlanError, match=r"^not a saved Result: certificate 'ok' is 'false'; it must be true or false$"):
         mo.Result.load(path)
+
+
+def test_misused_public_calls_are_the_packages_errors(case_study: mo.Instance) -> None:
+    with pytest.raises(mo.PlanError, match="waypoints needs a Plan"):
+        mo.waypoints(case_study, None)  # type: ignore[arg-type]
+    with pytest.raises(mo.PlanError, match="a run's loop has at least one state"):
+        mo.Lasso(["q0"], [])
+    with pytest.raises(mo.PlanError, match="a run's prefix is a list of state names"):
+        mo.Lasso(None, ["q0"])  # type: ignore[arg-type]
+    with pytest.raises(mo.PlanError, match="a run's loop is a list of state names, got str"):
+        mo.Lasso([], "q0")  # type: ignore[arg-type]
+    with pytest.raises(mo.InstanceError, match="clear_caches takes Instance objects"):
+        mo.clear_caches(3)  # type: ignore[arg-type]

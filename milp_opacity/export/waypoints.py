@@ -59,6 +59,8 @@ class Waypoint:
 def _run_of(plan: Plan | Lasso, run: str) -> Lasso:
     if isinstance(plan, Lasso):
         return plan
+    if not isinstance(plan, Plan):
+        raise PlanError(f"waypoints needs a Plan (Result.plan, Plan.load) or a Lasso, got {type(plan).__name__}")
     if run == "rho":
         return plan.rho
     if run == "xi":

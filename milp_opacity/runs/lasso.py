@@ -8,7 +8,7 @@ consecutive pairs of ``prefix + loop`` plus the wrap ``loop[-1] -> loop[0]``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,8 +19,15 @@ class Lasso:
     loop: tuple[str, ...]
 
     def __init__(self, prefix: Sequence[str], loop: Sequence[str]) -> None:
+        from milp_opacity.errors import PlanError
+
+        for part, what in ((prefix, "prefix"), (loop, "loop")):
+            if isinstance(part, (str, bytes)) or not isinstance(part, Iterable):
+                raise PlanError(f"a run's {what} is a list of state names, got {type(part).__name__}")
         object.__setattr__(self, "prefix", tuple(str(q) for q in prefix))
         object.__setattr__(self, "loop", tuple(str(q) for q in loop))
+        if not self.loop:
+            raise PlanError("a run's loop has at least one state (u · v^ω with v non-empty)")
 
     def to_dict(self) -> dict[str, Any]:
         return {"prefix": list(self.prefix), "loop": list(self.loop)}
