@@ -237,11 +237,11 @@ def preload() -> None:
     (In a tree that is being edited, a worker importing on its own could pick
     up a half-written module.)  It also saves each worker the import time.
     """
-    from milp_opacity.solvers.registry import METHODS, _load
+    from milp_opacity.solvers.registry import METHODS, load_method
 
     for method in METHODS:
         try:
-            _load(method)
+            load_method(method)
         except Exception:  # noqa: BLE001 - an unavailable method fails in its own runs, with its own message
             pass
     import milp_opacity.ts.families  # noqa: F401

@@ -250,7 +250,7 @@ def cmd_methods(args: argparse.Namespace) -> int:
     for name in registry.METHODS:
         row: dict[str, Any] = {"method": name, "default": name == registry.DEFAULT_METHOD}
         try:
-            fn = registry._load(name)
+            fn = registry.load_method(name)
             row["available"] = True
             row["options"] = registry.method_options(name)
             row["option_specs"] = {k: {"type": spec.type.__name__, "default": spec.default, "allowed": spec.allowed(),

@@ -23,20 +23,13 @@ PACKAGES = ("milp_opacity", "benchmarks")
 MAX_MODULE_LINES = 450
 MAX_FUNCTION_LINES = 80
 
-# The synthesizer MILP's level model and its several-gamma class refer to each other.
-KNOWN_CIRCLES: set[frozenset[str]] = {
-    frozenset({"milp_opacity.formulation.synthesizer_gaps", "milp_opacity.formulation.synthesizer_model"}),
-}
+# What is still allowed, each entry a debt to pay (the lists may only shrink).
+KNOWN_CIRCLES: set[frozenset[str]] = set()
 # (importing module, imported-from module, name)
-KNOWN_PRIVATE_IMPORTS: set[tuple[str, str, str]] = {
-    ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_num"),
-    ("milp_opacity.solvers.result", "milp_opacity.runs.plan", "_unnum"),
-    ("milp_opacity.export.automata", "milp_opacity.ts.io", "_Dumper"),
-    ("benchmarks.worker", "milp_opacity.solvers.registry", "_load"),
-}
-KNOWN_LONG_MODULES: set[str] = {"milp_opacity/formulation/synthesizer_model.py"}
+KNOWN_PRIVATE_IMPORTS: set[tuple[str, str, str]] = set()
+KNOWN_LONG_MODULES: set[str] = set()
 # (module file, function name)
-KNOWN_LONG_FUNCTIONS: set[tuple[str, str]] = {("milp_opacity/engines/stations/solve.py", "solve_stations")}
+KNOWN_LONG_FUNCTIONS: set[tuple[str, str]] = set()
 
 
 @cache

@@ -319,13 +319,13 @@ def test_periods_are_bounded(result_file: Path, capsys: pytest.CaptureFixture[st
 def test_the_time_line_and_the_limit_count_the_whole_call(monkeypatch: pytest.MonkeyPatch) -> None:
     from milp_opacity.solvers import registry
 
-    real = registry._load
+    real = registry.load_method
 
     def slow_load(name: str) -> object:
         time.sleep(0.6)  # a method whose modules take long to import
         return real(name)
 
-    monkeypatch.setattr(registry, "_load", slow_load)
+    monkeypatch.setattr(registry, "load_method", slow_load)
     inst = mo.load_instance(CASE)
     r = mo.solve(inst, price_of_opacity=False)
     assert r.wall_time >= 0.6  # the call's wall time (it was taken after the imports)

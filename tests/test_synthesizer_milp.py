@@ -19,10 +19,8 @@ from milp_opacity.errors import UnsupportedError
 from milp_opacity.formulation.synthesizer_model import (
     build_level_model,
     decode,
-    rho_walks,
-    single_visit_graphs,
-    xi_walks,
 )
+from milp_opacity.formulation.synthesizer_walks import rho_walks, single_visit_graphs, xi_walks
 from milp_opacity.reduce.decoys import DecoySets
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.prefixes import station_prefixes

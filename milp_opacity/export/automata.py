@@ -89,6 +89,6 @@ def export_text(instance: Instance, fmt: str, which: str = "mission", gamma: str
         return json.dumps(graphfiles.node_link(instance), indent=2) + "\n"
     if fmt == "json":
         return json.dumps(instance.to_dict(), indent=2) + "\n"
-    from milp_opacity.ts.io import _Dumper
+    from milp_opacity.ts.io import InstanceDumper
 
-    return yaml.dump(instance.to_dict(), Dumper=_Dumper, sort_keys=False, default_flow_style=None, allow_unicode=True)
+    return yaml.dump(instance.to_dict(), Dumper=InstanceDumper, sort_keys=False, default_flow_style=None, allow_unicode=True)

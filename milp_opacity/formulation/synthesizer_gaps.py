@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import pyomo.environ as pyo
 
-from milp_opacity.formulation.synthesizer_model import Choice, Walks, WeightTerms, add_part
+from milp_opacity.formulation.synthesizer_walks import Choice, Walks, WeightTerms, add_part
 from milp_opacity.reduce.monitor import MonitorGraph, explore
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.prefixes import StationPrefixes

@@ -17,13 +17,15 @@ from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.semantics import ObsWord
 
 
-def _num(x: Any) -> Any:
+def json_number(x: Any) -> Any:
+    """A number as JSON holds it: infinity as the string "inf" (JSON has no infinity)."""
     if isinstance(x, float) and math.isinf(x):
         return "inf"
     return x
 
 
-def _unnum(x: Any) -> Any:
+def number_from_json(x: Any) -> Any:
+    """The inverse of :func:`json_number`."""
     return math.inf if x == "inf" else x
 
 
@@ -61,9 +63,9 @@ class Plan:
             "xi": self.xi.to_dict() if self.xi else None,
             "gamma": self.gamma,
             "k": self.k,
-            "J_rho": _num(self.J_rho),
-            "J_xi_pi": _num(self.J_xi_pi),
-            "J_xi_gamma": _num(self.J_xi_gamma),
+            "J_rho": json_number(self.J_rho),
+            "J_xi_pi": json_number(self.J_xi_pi),
+            "J_xi_gamma": json_number(self.J_xi_gamma),
             "period": self.period,
             "observation": obs,
             "prefix_cost": self.prefix_cost,
@@ -92,9 +94,9 @@ class Plan:
             xi=Lasso.from_dict(d["xi"]) if d.get("xi") else None,
             gamma=d.get("gamma"),
             k=d.get("k"),
-            J_rho=_unnum(d.get("J_rho")),
-            J_xi_pi=_unnum(d.get("J_xi_pi")),
-            J_xi_gamma=_unnum(d.get("J_xi_gamma")),
+            J_rho=number_from_json(d.get("J_rho")),
+            J_xi_pi=number_from_json(d.get("J_xi_pi")),
+            J_xi_gamma=number_from_json(d.get("J_xi_gamma")),
             period=d.get("period"),
             observation=obs,
             prefix_cost=d.get("prefix_cost", 0),

@@ -41,14 +41,15 @@ def available_methods() -> list[str]:
     out = []
     for name in METHODS:
         try:
-            _load(name)
+            load_method(name)
             out.append(name)
         except UnknownMethodError:
             pass
     return out
 
 
-def _load(method: str) -> Callable[..., Result]:
+def load_method(method: str) -> Callable[..., Result]:
+    """The solve function registered for ``method``, imported on first use (an unknown name lists the known)."""
     if not isinstance(method, str) or method not in METHODS:
         raise UnknownMethodError(f"unknown method {method!r}; registered methods: {', '.join(METHODS)}")
     mod_name, fn_name = METHODS[method].split(":")
@@ -79,7 +80,7 @@ def method_options(method: str) -> dict[str, Any]:
 
 def method_option_specs(method: str) -> dict[str, OptionSpec]:
     """The declared options of a method: type, default, what is allowed, one-line help."""
-    fn = _load(method)
+    fn = load_method(method)
     specs = option_specs(fn)
     if not specs:  # an undeclared solver: its keyword parameters, unchecked
         sig = inspect.signature(fn)
@@ -112,7 +113,7 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
     chosen_by_default = method is None
     if method is None:
         method = default_method_for(instance)
-    fn = _load(method)
+    fn = load_method(method)
     specs = method_option_specs(method)
     options = validate_options(method, specs, options)
     if options.get("time_limit") is not None:  # 1e10 s overflows timers and backends: saturate
@@ -134,7 +135,7 @@ def solve(instance: Instance, method: str | None = None, *, certify_plan: bool =
             result.termination != Termination.INTERRUPTED and deadline.left() != 0:
         try:
             with limits.active(deadline), limits.watchdog(deadline):  # J* is extra: it never extends the time limit
-                result.J_star = _load("unconstrained")(instance).objective
+                result.J_star = load_method("unconstrained")(instance).objective
         except (OpacityError, limits.TimeLimitReached):
             pass
     _settle_bounds(result)

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from milp_opacity.errors import PlanError
-from milp_opacity.runs.plan import Plan, _num, _unnum
+from milp_opacity.runs.plan import Plan, json_number, number_from_json
 
 __all__ = ["Plan", "Result", "Status", "Termination"]  # Plan lives in runs/plan.py; re-exported here
 
@@ -157,14 +157,14 @@ class Result:
             "status": self.status.value,
             "scope": self.scope,
             "termination": self.termination.value,
-            "objective": _num(self.objective),
-            "bound": _num(self.bound),
+            "objective": json_number(self.objective),
+            "bound": json_number(self.bound),
             "gap": self.gap,
-            "J_star": _num(self.J_star),
+            "J_star": json_number(self.J_star),
             "price_of_opacity": self.price_of_opacity,
             "bounds": dict(self.bounds),
             "prefix_proven": self.prefix_proven,
-            "prefix_bound": _num(self.prefix_bound),
+            "prefix_bound": json_number(self.prefix_bound),
             "wall_time": round(self.wall_time, 6),
             "build_time": round(self.build_time, 6),
             "solve_time": round(self.solve_time, 6),
@@ -196,12 +196,12 @@ class Result:
             return cls(
                 method=str(d["method"]), status=status, termination=termination,
                 plan=Plan.from_dict(d["plan"]) if d.get("plan") else None,
-                objective=_unnum(d.get("objective")), bound=_unnum(d.get("bound")), gap=d.get("gap"),
-                J_star=_unnum(d.get("J_star")), bounds=d.get("bounds", {}), wall_time=d.get("wall_time", 0.0),
+                objective=number_from_json(d.get("objective")), bound=number_from_json(d.get("bound")), gap=d.get("gap"),
+                J_star=number_from_json(d.get("J_star")), bounds=d.get("bounds", {}), wall_time=d.get("wall_time", 0.0),
                 build_time=d.get("build_time", 0.0), solve_time=d.get("solve_time", 0.0), solver=d.get("solver"),
                 stats=d.get("stats", {}), message=d.get("message", ""), log=d.get("log", ""),
                 certificate=_certificate_from(d.get("certificate")),
-                prefix_proven=d.get("prefix_proven"), prefix_bound=_unnum(d.get("prefix_bound")),
+                prefix_proven=d.get("prefix_proven"), prefix_bound=number_from_json(d.get("prefix_bound")),
                 instance=d.get("instance"), instance_hash=d.get("instance_hash"), version=d.get("version"),
             )
         except PlanError:

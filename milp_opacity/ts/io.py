@@ -125,7 +125,7 @@ def load_instance(path: str | Path, **mission: Any) -> Instance:
         return instance_from_dict(data, str(p), base)
 
 
-class _Dumper(yaml.SafeDumper):
+class InstanceDumper(yaml.SafeDumper):
     """Multi-line strings (an HOA automaton, a description) as readable ``|`` blocks."""
 
 
@@ -134,7 +134,7 @@ def _str(dumper: yaml.SafeDumper, value: str) -> yaml.Node:
     return dumper.represent_scalar("tag:yaml.org,2002:str", value, style=style)
 
 
-_Dumper.add_representer(str, _str)
+InstanceDumper.add_representer(str, _str)
 
 
 def save_instance(instance: Instance, path: str | Path) -> None:
@@ -161,5 +161,5 @@ def save_instance(instance: Instance, path: str | Path) -> None:
     if p.suffix == ".json":
         text = json.dumps(d, indent=2) + "\n"
     else:
-        text = yaml.dump(d, Dumper=_Dumper, sort_keys=False, default_flow_style=None, allow_unicode=True)
+        text = yaml.dump(d, Dumper=InstanceDumper, sort_keys=False, default_flow_style=None, allow_unicode=True)
     atomic_write(p, text, what="the instance file", error=InstanceFileError)

@@ -124,12 +124,21 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
         result.status = Status.INFEASIBLE
         result.message = why
         return _finish(result, run, t0)
+    _search(run, result, base.plan, segs, prefixes, observations, int(j_star), level_search)
+    _report(result, run, j_star)
+    backend_failure(result, run)
+    return _finish(result, run, t0)
+
+
+def _search(run: StationRun, result: Result, seed: Plan | None, segs: SegmentGraph, prefixes: StationPrefixes,
+            observations: list[int], j_star: int, level_search: Callable[..., None] | None) -> None:
+    """Cheap plans, the level-by-level search, the prefix MILP and bound: a stop keeps the incumbent."""
     try:
-        _cheap_plans(run, base.plan, observations)
+        _cheap_plans(run, seed, observations)
         if run.incumbent is None:
             _decoy_existence(run, observations)
         if run.incumbent is not None and run.stopped is None:
-            lexicographic_search(run, segs, prefixes, observations, int(j_star), level_search)
+            lexicographic_search(run, segs, prefixes, observations, j_star, level_search)
         inc = run.incumbent
         if inc is not None and run.prefix_milp and (int(inc.J_rho), inc.period) not in run.milp_levels \
                 and not run.out_of_time():
@@ -140,9 +149,6 @@ def solve_stations(instance: Instance, *, solver: str = "highs", time_limit: flo
         run.stopped = Termination(stop_termination(stop)) if isinstance(stop, TimeLimitReached) \
             else Termination.INTERRUPTED
         result.stats["stopped_in"] = stop.phase if isinstance(stop, TimeLimitReached) else "interrupt"
-    _report(result, run, j_star)
-    backend_failure(result, run)
-    return _finish(result, run, t0)
 
 
 def _reduce(instance: Instance, prefix_hidden: frozenset[str]) -> tuple[StationGraph, list[str], list[int],

@@ -29,10 +29,8 @@ from milp_opacity.formulation.synthesizer_model import (
     cut_pair,
     decode,
     nonzeros,
-    rho_walks,
-    single_visit_graphs,
-    xi_walks,
 )
+from milp_opacity.formulation.synthesizer_walks import rho_walks, single_visit_graphs, xi_walks
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.runs.lasso import Lasso
 from milp_opacity.runs.plan import Plan
