@@ -116,3 +116,22 @@ def test_every_allowlist_entry_still_exists() -> None:
     gone = ([sorted(c) for c in KNOWN_CIRCLES - _circles()] + sorted(KNOWN_PRIVATE_IMPORTS - _imports()[1])
             + sorted(KNOWN_LONG_MODULES - _long_modules()) + sorted(KNOWN_LONG_FUNCTIONS - _long_functions()))
     assert not gone, f"allowlist entries that no longer exist (delete them from tests/test_house.py): {gone}"
+
+
+def _engine_of(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[2] if len(parts) > 3 and parts[:2] == ["milp_opacity", "engines"] else None
+
+
+def test_the_engines_are_layered() -> None:
+    """Engine packages depend on each other in one direction only (every import counted, type hints and
+    function-level ones too): the sequence engine composes the station and lazy engines, the station engine
+    asks the lazy engine's exact decoy MILP, and the lazy and enumeration engines import no other engine."""
+    graph = nx.DiGraph()
+    for a, b in _imports()[0].edges:
+        ea, eb = _engine_of(a), _engine_of(b)
+        if ea and eb and ea != eb:
+            graph.add_edge(ea, eb)
+    assert {"lazy", "stations", "sequence"} <= set(graph), sorted(graph.edges)
+    assert nx.is_directed_acyclic_graph(graph), sorted(graph.edges)
+    assert not [e for e in graph.edges if e[0] in ("lazy", "enumeration")], sorted(graph.edges)

@@ -13,6 +13,7 @@ Between the two the engine must decide exactly (docs/formulation.md, "Station en
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 from milp_opacity.errors import UnsupportedError
 from milp_opacity.reduce.monitor import MonitorGraph, explore
@@ -28,6 +29,18 @@ MAX_DECOY_ARCS = 800_000
 """Above this many (projected) monitor arcs the station engine gives way to the lifted formulation: the
 monitors grow with (stations)² × summaries, and where nearly every state is a station (e.g. ``case_copies``,
 dense ``grid`` worlds) they are larger than the lifted model they were meant to avoid (docs/stations.md §5)."""
+
+
+class DecoyPeriods(Protocol):
+    """What another engine may ask of the station engine's decoy oracle: every period a decoy showing ``E``
+    can have (an upper set, exact for every period), ``E`` given as bits over ``names``.  The lazy engine
+    types its station floor cuts against this, so it depends on no engine's module."""
+
+    names: list[str]
+
+    def upper_set(self, observed: int) -> UPSet: ...
+
+    def bits_of(self, observed: frozenset[str]) -> int: ...
 
 
 @dataclass(frozen=True)

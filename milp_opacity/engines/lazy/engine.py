@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from milp_opacity import progress
 from milp_opacity.engines.lazy.state import OracleAnswer, Proposal, State
@@ -15,8 +15,15 @@ from milp_opacity.solvers.result import Plan, Termination
 from milp_opacity.ts.instance import Instance
 
 if TYPE_CHECKING:
-    from milp_opacity.engines.sequence.oracle import SequenceOracle
-    from milp_opacity.engines.stations.oracle import DecoyOracle
+    from milp_opacity.reduce.decoys import DecoyPeriods
+
+
+class WordOracleReport(Protocol):
+    """The sequence model's oracle as the lazy engine's report reads it: its statistics and its observer (whose
+    ``sizes()`` are reported); typed here so that the lazy engine depends on no other engine."""
+
+    stats: dict[str, Any]
+    observer: Any
 
 
 @dataclass
@@ -45,8 +52,8 @@ class Engine:
     write_model: str | None
     st: State
     oracle: Callable[[Proposal], OracleAnswer] | None = None
-    sequence: SequenceOracle | None = None  # the sequence model's oracle (its statistics go to the result)
-    station_oracle: DecoyOracle | None = None  # the set relaxation's station decoy oracle (sequence model)
+    sequence: WordOracleReport | None = None  # the sequence model's oracle (its statistics go to the result)
+    station_oracle: DecoyPeriods | None = None  # the set relaxation's station decoy oracle (sequence model)
     key_floor: tuple[int, int] | None = None  # (J, P): every opaque plan's key is ≥ it (the relaxations' optimum)
 
 

@@ -15,9 +15,9 @@ from collections.abc import Callable
 from milp_opacity.engines.decoy_search import BitsetTooLarge, inadmissible_intervals
 from milp_opacity.engines.lazy.cuts import admissible_periods
 from milp_opacity.engines.lazy.state import State
-from milp_opacity.engines.stations.oracle import DecoyOracle
 from milp_opacity.formulation.lifted import LoopGraph
 from milp_opacity.product.product import Product
+from milp_opacity.reduce.decoys import DecoyPeriods
 from milp_opacity.ts.instance import Instance
 
 log = logging.getLogger("milp_opacity.milp")
@@ -43,7 +43,7 @@ def floor_cuts(inst: Instance, prod: Product, xi_graph: LoopGraph, mult: int, do
     return _add_floor_cuts(inst, st, done, pmax, refuted, "path floor")
 
 
-def station_floor_cuts(inst: Instance, oracle: DecoyOracle, done: int, pmax: int, st: State) -> int:
+def station_floor_cuts(inst: Instance, oracle: DecoyPeriods, done: int, pmax: int, st: State) -> int:
     """:func:`floor_cuts` from the set relaxation's station decoy sets (sequence model), for every ``E`` at once.
 
     ``oracle.upper_set(E)`` holds every period a decoy showing ``E`` can have, for every period
