@@ -92,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", action="store_true", help="keep the rows already in --out and skip their run ids")
     ap.add_argument("--overwrite", action="store_true", help="start --out afresh if it exists")
     ap.add_argument("--filter", default=None, help="only run ids containing this text")
+    ap.add_argument("--exclude", default=None, help="leave out run ids containing this text (after --filter)")
     ap.add_argument("--list", action="store_true", help="print the run ids and exit")
     ap.add_argument("--no-early-stop", action="store_true",
                     help="run every size even after a group's consecutive failures (costs time; finds non-monotone reach)")
@@ -108,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
         tasks = with_time_limit(tasks, args.time_limit)
     if args.filter:
         tasks = [t for t in tasks if args.filter in t.run_id]
+    if args.exclude:
+        tasks = [t for t in tasks if args.exclude not in t.run_id]
     if args.no_early_stop:
         tasks = [dataclasses.replace(t, stop_after=None) for t in tasks]
     if args.list:

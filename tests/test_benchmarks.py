@@ -323,3 +323,11 @@ def test_fitted_reference_finds_the_global_optimum_inside_its_bounds(tmp_path) -
     out = tmp_path / "fit.csv"
     assert fr.main(["--families", "case_copies_seq", "--sizes", "1", "--out", str(out)]) == 0
     assert out.read_text().splitlines()[1].startswith("case_copies_seq,1,4,optimal,8,8,")
+
+
+def test_filter_and_exclude_select_the_default_series(capsys: pytest.CaptureFixture[str]) -> None:
+    """The documented command for the maps suite's default series lists exactly its 114 runs."""
+    assert main(["--suite", "maps", "--filter", "/milp/highs/tl60", "--exclude", "formulation=", "--list"]) == 0
+    ids = capsys.readouterr().out.split()
+    wanted = [t.run_id for t in get_suite("maps").tasks() if t.series == NEW_DEFAULT_SERIES]
+    assert sorted(ids) == sorted(wanted) and len(ids) == 114
