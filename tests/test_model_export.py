@@ -85,6 +85,43 @@ def test_lazy_master_export_has_the_answer_as_optimum(tmp_path: Path) -> None:
         assert (j, rest // k_p) == (r.plan.J_rho, r.plan.period)
 
 
+def _scip(path: Path) -> float | None:
+    try:
+        import pyscipopt
+    except ImportError:
+        return None
+    m = pyscipopt.Model()
+    m.hideOutput()
+    m.readProblem(str(path))
+    m.optimize()
+    assert m.getStatus() == "optimal"
+    return m.getObjVal()
+
+
+@pytest.mark.solvers
+@pytest.mark.parametrize("suffix", [".lp", ".mps"])
+@pytest.mark.parametrize("path", ["models/case_study.yaml", "models/case_study_x3_chain.yaml", "models/gridmap_far_n10_s0.yaml"])
+def test_synthesizer_decision_model_export_gives_the_period(path: str, suffix: str, tmp_path: Path) -> None:
+    """formulation='synthesizer': the file is the level model that decided (J, P), with P and E free and the
+    formulation's constraint families; read alone by HiGHS, CBC, GLPK and SCIP its optimum is the plan's P."""
+    if not (shutil.which("cbc") and shutil.which("glpsol")):
+        pytest.skip("cbc and glpsol are installed by .ci/run (Debian coinor-cbc, glpk-utils)")
+    inst = mo.load_instance(path)
+    out = tmp_path / f"decision{suffix}"
+    r = mo.solve(inst, formulation="synthesizer", write_model=str(out))
+    assert r.status in (mo.Status.OPTIMAL, mo.Status.OPTIMAL_JP) and out.exists()
+    text = out.read_text()
+    head = " ".join(line.lstrip("\\* ") for line in text.splitlines()[:8])
+    assert "synthesizer decision model" in head and "objective = P" in head
+    assert r.stats["milp"]["decision_model"] == [r.plan.J_rho, r.plan.period]
+    if suffix == ".lp":  # Pyomo's symbolic labels: the families read like the formulation
+        for family in ("flow_rho", "flow_xi", "equal_period", "observation_coupling", "visit_pi", "visit_gamma"):
+            assert family in text, family
+    values = [_highs(out), _cbc(out), _glpk(out, tmp_path), _scip(out)]
+    for value in values:
+        assert value is None or value == pytest.approx(r.plan.period)
+
+
 def test_bad_model_path_is_refused_before_solving(tmp_path: Path) -> None:
     inst = mo.load_instance("models/case_study.yaml")
     for bad in (tmp_path / "missing" / "m.lp", tmp_path, tmp_path / "m.txt"):

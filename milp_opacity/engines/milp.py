@@ -79,7 +79,8 @@ CONNECTIVITY = ("mixed", "cuts", "flow")  # mixed: flow for rho's loop, lazy cut
     decode_budget=OptionSpec(int, "steps per circuit search; when one runs out nothing is claimed optimal or "
                              "infeasible", min=1),
     write_model=OptionSpec(str, "write the model whose optimum is the answer to this file (.lp or .mps; "
-                           "stations: the loop model of the proven level; lazy: the final master with its cuts)",
+                           "stations: the loop model of the proven level; synthesizer: the level model that decided (J, P); "
+                           "lazy: the final master with its cuts)",
                            none_ok=True,
                            check=check_model_path),  # raises OptionError itself: one message for both paths
     decoy_clocks=OptionSpec(bool, "monolithic formulation: lift the decoy's loop by pi- and gamma-clocks"),

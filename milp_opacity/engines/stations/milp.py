@@ -116,7 +116,7 @@ def _solve_entry(run: StationRun, rl: RhoLoops, rec: LevelMilp, s: int, e: int,
             cut_support(model, mmap)
             continue
         cost = int(row[2])
-        if run.write_model and (run.milp.get("exported_level") != [rec.lam, rec.period]
+        if run.write_model and "decision_model" not in run.milp and (run.milp.get("exported_level") != [rec.lam, rec.period]
                                 or cost < run.milp.get("exported_entry_cost", cost + 1)):
             _write(model, run.write_model, run, e, p, rl.lam, mmap.weight_of_J)  # the best model of the level
             run.milp.update(exported_objective=pyo.value(model.objective), exported_entry_cost=cost,

@@ -144,6 +144,8 @@ class SynthesizerLevels:
             got = self._plan(run, ls, sol)
             if isinstance(got, Plan):
                 entry["outcome"] = f"optimal P = {sol.period}"
+                if run.write_model:  # the model that decided the level: its optimum is the answer's period
+                    _write_decision(model, run, ls.level.lam, sol)
                 return (sol.period, got, sol.shown), None
             cut_pair(model, lmap, sol.shown, sol.period)
             entry["cuts"] += 1
@@ -274,6 +276,26 @@ class SynthesizerLevels:
         level.plan_period = p
         level.upto = p - 1 if ls.first_open is None else ls.first_open - 1
         ls.done = True
+
+
+def _write_decision(model: Any, run: StationRun, lam: int, sol: Decoded) -> None:
+    """Export the level model that decided ``(J, P)`` (``write_model``); the station prefix model is then not
+    written over it (``run.milp["decision_model"]``)."""
+    import pyomo.environ as pyo
+
+    from milp_opacity.formulation.export import write_model_file
+
+    write_model_file(model, str(run.write_model), header=(
+        f"milp_opacity synthesizer decision model of {run.instance.name} at the level J_rho <= {lam}: rho's and "
+        "the decoy's suffix cycles over the station synthesizer (flow_*, connected_*, *_accepting_end), the "
+        "observation coupling with E free (observation_coupling), the equal period with P free (equal_period, "
+        "period_domain), the visits of pi and gamma (visit_pi, visit_gamma; several_gamma: P = k * mu with k "
+        f"integer); objective = P, whose optimum {sol.period} is the least period at this level (J_rho = {lam} "
+        "when every lower level is refuted, as the result's status says); E = {sorted(run.oracle.names_of(sol.shown))} at the "
+        f"optimum. (E, P) cuts: pairs whose rho the certificate or the word check refused. The prefix cost is "
+        "not in this model (the station prefix model breaks that tie, docs/stations.md)"))
+    run.milp.update(written=str(run.write_model), decision_model=[lam, sol.period],
+                    exported_objective=pyo.value(model.objective))
 
 
 def _stats(run: StationRun) -> dict[str, Any]:
