@@ -104,28 +104,31 @@ def test_time_valued_options_and_bounds_are_scaled() -> None:
     assert ok.status.is_optimal and ok.objective == 4000
 
 
+def _in_3_gib(body: str) -> None:
+    """Run ``body`` in a fresh Python with its address space capped at 3 GiB, the case study's dict as ``d``."""
+    code = (
+        "import random, resource, yaml, milp_opacity as mo\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
+        f"d = yaml.safe_load(open({str(ROOT / 'models' / 'case_study.yaml')!r})); d.pop('expected')\n" + body
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def test_one_huge_weight_stays_in_memory() -> None:
     """Before: one weight of 10^18 exhausted memory in the weight bitsets (decoy_search._reach)."""
-    code = (
-        "import resource, yaml, milp_opacity as mo\n"
-        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
-        f"d = yaml.safe_load(open({str(ROOT / 'models' / 'case_study.yaml')!r})); d.pop('expected')\n"
+    _in_3_gib(
         "d['edges'][4][2] = 10**18\n"
         "for f in ('stations', 'lazy'):\n"
         "    r = mo.solve(mo.Instance(**d), 'milp', time_limit=30, formulation=f)\n"
         "    assert not r.status.is_infeasible or r.bounds, r.status\n"
         "print(r.status.value)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 def test_every_weight_near_a_trillion_stays_in_memory() -> None:
     """Before: weights of 10^12 with gcd 1 asked the decoy search for a 10^13-bit array (MemoryError, exit 3)."""
-    code = (
-        "import random, resource, yaml, milp_opacity as mo\n"
-        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
-        f"d = yaml.safe_load(open({str(ROOT / 'models' / 'case_study.yaml')!r})); d.pop('expected')\n"
+    _in_3_gib(
         "rng = random.Random(7)\n"
         "for e in d['edges']:\n"
         "    e[2] = rng.randrange(10**12, 2 * 10**12)\n"
@@ -134,8 +137,6 @@ def test_every_weight_near_a_trillion_stays_in_memory() -> None:
         "assert r.plan is None or mo.certify(mo.Instance(**d), r.plan).ok\n"
         "print(r.status.value)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 def test_bitsets_beyond_the_budget_are_refused() -> None:

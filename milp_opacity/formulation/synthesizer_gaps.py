@@ -21,6 +21,7 @@ from milp_opacity.reduce.monitor import MonitorGraph, explore
 from milp_opacity.reduce.periods import UPSet
 from milp_opacity.reduce.prefixes import StationPrefixes
 from milp_opacity.reduce.relations import Relation
+from milp_opacity.reduce.segments import stretches_to
 from milp_opacity.reduce.stations import StationGraph
 from milp_opacity.reduce.walks import WalkWeights
 
@@ -59,18 +60,11 @@ class GammaSegments:
             return None if npi > 1 else (m[0] | obs_bits[d], m[1].then(sg.arcs[a].relation), npi)
 
         for h in self.holders:
-            start = (h, (0, Relation.identity(n), 0))
-            mg = explore([start], lambda v: sg.out_arcs[v], lambda a: sg.arcs[a].dst, lambda a: sg.arcs[a].weights,
-                         step, expand=lambda st: st[0] not in hold)
-            ends = [i for i, (v, _) in enumerate(mg.states) if v in hold]
-            answer = mg.weights_from(mg.index[start], ends, min_arcs=1)
+            mg, answer, ends = stretches_to(sg, h, (0, Relation.identity(n), 0), step, hold)
             gi = len(self.graphs)
             self.graphs.append((mg, answer))
-            for t in ends:
-                w = answer.weights(t)
-                if w:
-                    v, (shown, rel, npi) = mg.states[t]
-                    self.segments.append(GammaSegment(h, v, shown, rel, npi, w, gi, t))
+            for t, v, (shown, rel, npi), w in ends:
+                self.segments.append(GammaSegment(h, v, shown, rel, npi, w, gi, t))
         self.out: dict[int, list[int]] = {h: [] for h in self.holders}
         for i, seg in enumerate(self.segments):
             self.out[seg.src].append(i)

@@ -28,6 +28,25 @@ from milp_opacity.reduce.walks import WalkWeights
 from milp_opacity.runs.lasso import Lasso, primitive_root_length
 
 
+def stretches_to(sg: StationGraph, source: int, summary: tuple, step: Callable[[tuple, int], tuple | None],
+                 stops: set[int]) -> tuple[MonitorGraph, WalkWeights, list[tuple[int, int, tuple, UPSet]]]:
+    """The walks from station ``source`` (carrying ``summary``, advanced by ``step`` per arc; ``None`` drops a
+    walk) up to the first station in ``stops``: their monitor graph, the weights from the start, and each end
+    reached with some weight as (monitor state, station, summary, weights)."""
+    start = (source, summary)
+    mg = explore([start], lambda v: sg.out_arcs[v], lambda a: sg.arcs[a].dst, lambda a: sg.arcs[a].weights,
+                 step, expand=lambda st: st[0] not in stops)
+    targets = [i for i, (v, _) in enumerate(mg.states) if v in stops]
+    answer = mg.weights_from(mg.index[start], targets, min_arcs=1)
+    ends = []
+    for t in targets:
+        w = answer.weights(t)
+        if w:
+            v, m = mg.states[t]
+            ends.append((t, v, m, w))
+    return mg, answer, ends
+
+
 @dataclass(frozen=True)
 class Segment:
     """Stretches from π-station ``src`` to π-station ``dst`` (no π in between) by what they show and do."""
@@ -50,20 +69,15 @@ class SegmentGraph:
         n = sg.automaton.num_states
         self.graphs: list[tuple[MonitorGraph, WalkWeights]] = []
         self.segments: list[Segment] = []
+        def step(m: tuple, a: int) -> tuple:
+            return m[0] | obs_bits[sg.arcs[a].dst], m[1].then(sg.arcs[a].relation)
+
         for s in pi_stations:
-            start = (s, (0, Relation.identity(n)))
-            mg = explore([start], lambda v: sg.out_arcs[v], lambda a: sg.arcs[a].dst, lambda a: sg.arcs[a].weights,
-                         lambda m, a: (m[0] | obs_bits[sg.arcs[a].dst], m[1].then(sg.arcs[a].relation)),
-                         expand=lambda st: st[0] not in is_pi)
-            ends = [i for i, (v, _) in enumerate(mg.states) if v in is_pi]
-            answer = mg.weights_from(mg.index[start], ends, min_arcs=1)
+            mg, answer, ends = stretches_to(sg, s, (0, Relation.identity(n)), step, is_pi)
             gi = len(self.graphs)
             self.graphs.append((mg, answer))
-            for t in ends:
-                w = answer.weights(t)
-                if w:
-                    v, (shown, rel) = mg.states[t]
-                    self.segments.append(Segment(s, v, shown, rel, w, gi, t))
+            for t, v, (shown, rel), w in ends:
+                self.segments.append(Segment(s, v, shown, rel, w, gi, t))
         self.out: dict[int, list[int]] = {s: [] for s in pi_stations}
         for i, seg in enumerate(self.segments):
             self.out[seg.src].append(i)
